@@ -453,10 +453,9 @@ class Service:
 
     def _sweep_now(self, cls: type[Lesson], base: dict[str, Any], name: str, values: list,
                    metrics: list[str], total: int, as_csv: bool) -> Response:
-        workers = 1 if total < PARALLEL_SWEEP_STEPS else None
         try:
-            names, rows = sweep_table(cls.id, base, name, values, metrics, workers=workers,
-                                      mp_context="spawn")
+            names, rows = sweep_table(cls.id, base, name, values, metrics,
+                                      parallel=total >= PARALLEL_SWEEP_STEPS)
         except ParamError as err:
             raise ApiError(422, str(err), parameter=err.name) from None
         if as_csv:

@@ -13,6 +13,7 @@ from typing import Any
 from lessons import REGISTRY
 from lessons.core.params import ParamError, ParamSet
 
+from . import jobs
 from .runs import run_csv, run_json_file, run_lesson, show_value, sweep_csv, sweep_table
 
 EXIT_BAD_INPUT = 2
@@ -164,8 +165,10 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ParamError(name, "--vary needs at least one value")
     values = [param.parse(t) for t in raw]
     base = _values(args.lesson, args.set)
+    if args.workers is not None:
+        jobs.configure(args.workers)
     metrics, rows = sweep_table(args.lesson, base, name, values, args.metric, label="--metric",
-                                workers=args.workers)
+                                parallel=args.workers != 1)
     print("  ".join(f"{c:>16}" for c in [name, *metrics]))
     for r in rows:
         print("  ".join([f"{show_value(r[0]):>16}", *(f"{x:>16.6g}" for x in r[1:])]))

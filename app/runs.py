@@ -7,15 +7,14 @@ Both faces call these functions, so a CSV written by ``cbf-lab run`` and one ser
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from typing import Any
 
 from lessons import get_lesson
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError, ParamSet
+
+from . import jobs
 
 
 def build_lesson(lesson_id: str, values: Mapping[str, Any]) -> Lesson:
@@ -77,36 +76,25 @@ def check_metrics(wanted: Sequence[str], known: Sequence[str],
     return list(wanted) or list(known)
 
 
-def _sweep_one(args: tuple[str, dict[str, Any], str]) -> dict[str, float]:
-    lesson_id, values, _ = args
-    return run_lesson(lesson_id, values).metrics()
-
-
 def sweep(lesson_id: str, base: Mapping[str, Any], name: str, values: Sequence[Any],
-          workers: int | None = None,
-          mp_context: str | None = None) -> list[tuple[Any, dict[str, float]]]:
-    """One headless run per value of ``name``; processes in parallel when there are several
-    cores and several runs (a run is pure CPU, so threads would not help).
-
-    ``mp_context`` picks the start method; a multi-threaded server should pass ``"spawn"``,
-    because forking a process that has other threads running can copy a held lock.
-    """
+          parallel: bool = True) -> list[tuple[Any, dict[str, float]]]:
+    """One headless run per value of ``name``: on the shared job runner's worker processes
+    when there are several runs (a run is pure CPU, so threads would not help)."""
     cls = get_lesson(lesson_id)
-    cls(**{**base, name: values[0]}) if values else None  # validate before forking anything
-    jobs = [(lesson_id, {**base, name: v}, name) for v in values]
-    workers = workers or min(len(jobs), os.cpu_count() or 1)
-    if workers <= 1 or len(jobs) <= 1:
-        results = [_sweep_one(j) for j in jobs]
+    cls(**{**base, name: values[0]}) if values else None  # validate before starting anything
+    points = [{**base, name: v} for v in values]
+    if not parallel or len(points) <= 1:
+        results = [run_lesson(lesson_id, p).metrics() for p in points]
     else:
-        ctx = get_context(mp_context) if mp_context else None
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            results = list(pool.map(_sweep_one, jobs))
+        runner = jobs.runner()
+        futures = [runner.submit_lesson(jobs.lesson_metrics, cls, p) for p in points]
+        results = [f.result() for f in futures]
     return list(zip(values, results, strict=True))
 
 
 def sweep_table(lesson_id: str, base: Mapping[str, Any], name: str, values: Sequence[Any],
-                metrics: Sequence[str] = (), label: str = "metrics", workers: int | None = None,
-                mp_context: str | None = None) -> tuple[list[str], list[list[Any]]]:
+                metrics: Sequence[str] = (), label: str = "metrics",
+                parallel: bool = True) -> tuple[list[str], list[list[Any]]]:
     """A sweep as a table: metric names and ``[value, metric...]`` rows.
 
     Asked-for metrics are checked on a one-step probe first, so a typo costs milliseconds;
@@ -114,7 +102,7 @@ def sweep_table(lesson_id: str, base: Mapping[str, Any], name: str, values: Sequ
     """
     if metrics:
         check_metrics(metrics, metric_names(lesson_id, {**base, name: values[0]}), label)
-    table = sweep(lesson_id, base, name, values, workers=workers, mp_context=mp_context)
+    table = sweep(lesson_id, base, name, values, parallel=parallel)
     names = list(metrics) or list(table[0][1])
     return names, sweep_rows(table, names)
 

@@ -19,7 +19,7 @@ import viser
 
 from lessons.core.lesson import Lesson
 
-from .comparison import shutdown_pool
+from .. import jobs
 from .session import Session
 from .style import apply_theme
 
@@ -145,4 +145,4 @@ def serve(host: str = "127.0.0.1", port: int = 8080, api_url: str | None = None)
         print("\nstopping CBF Lab", flush=True)
     finally:
         stop_server(server)
-        shutdown_pool()
+        jobs.shutdown()

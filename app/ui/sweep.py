@@ -26,7 +26,7 @@ import numpy as np
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamSet
 
-from .comparison import importable, run_metrics, shared_pool
+from .. import jobs
 
 log = logging.getLogger(__name__)
 
@@ -123,7 +123,7 @@ class SweepRunner:
 
     def _run(self, gen: int, plan: SweepPlan, progress: Progress, failed: Failed) -> None:
         try:
-            if self.processes and importable(plan.cls):
+            if self.processes:
                 try:
                     self._in_pool(gen, plan, SweepResult.empty(plan), progress)
                     return
@@ -149,7 +149,7 @@ class SweepRunner:
 
     def _in_pool(self, gen: int, plan: SweepPlan, result: SweepResult,
                  progress: Progress) -> None:
-        pool = shared_pool()
+        runner = jobs.runner()
         todo = list(plan.jobs())
         pending: dict[Future, tuple[int, int]] = {}
         while todo or pending:
@@ -159,8 +159,7 @@ class SweepRunner:
                 return
             while todo and len(pending) < IN_FLIGHT:
                 vi, xi, values = todo.pop(0)
-                future = pool.submit(run_metrics, plan.cls.__module__, plan.cls.__qualname__,
-                                     values)
+                future = runner.submit_lesson(jobs.lesson_metrics, plan.cls, values)
                 pending[future] = (vi, xi)
             finished, _ = wait(list(pending), timeout=0.1, return_when=FIRST_COMPLETED)
             for f in finished:

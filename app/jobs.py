@@ -1,0 +1,181 @@
+"""One process pool for every face: the CLI's sweeps, the API's runs and sweeps, the UI's
+comparison runs and sweeps.
+
+Why processes: a headless run is pure Python CPU. On a thread it would hold the interpreter
+lock against viser's event loop and the API's, so a busy server would answer nothing else
+(measured: ``/api/health`` took 1.7 s while two runs executed on threads). Why spawn: forking
+a process that runs viser's and uvicorn's threads can copy a lock that another thread holds.
+
+A job names its lesson by a ``LessonRef`` (module and class name), which a spawned worker can
+import again. A class that cannot be found that way (defined in ``__main__`` or in a function,
+as tests do) runs on a thread of this process instead, so every lesson works, only slower.
+
+Workers exit when the process that started them dies, even by SIGKILL, and are replaced after
+``MAX_TASKS_PER_WORKER`` jobs so that no worker's memory grows without bound. A worker that
+crashes breaks the pool; the next job starts a new one.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import multiprocessing
+import os
+import threading
+import time
+from collections.abc import Callable, Mapping
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from lessons.core.lesson import Comparison, Lesson
+
+log = logging.getLogger(__name__)
+
+MAX_TASKS_PER_WORKER = 200
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class LessonRef:
+    """A lesson class by import path, so a spawned worker can find it again."""
+
+    module: str
+    qualname: str
+
+    @classmethod
+    def of(cls, lesson_cls: type[Lesson]) -> LessonRef:
+        return cls(lesson_cls.__module__, lesson_cls.__qualname__)
+
+    def load(self) -> type[Lesson]:
+        return getattr(importlib.import_module(self.module), self.qualname)
+
+
+def importable(lesson_cls: type) -> bool:
+    """Whether a worker process can find the class again by module and name."""
+    if lesson_cls.__module__ == "__main__" or "<locals>" in lesson_cls.__qualname__:
+        return False
+    try:
+        return LessonRef.of(lesson_cls).load() is lesson_cls
+    except (ImportError, AttributeError):
+        return False
+
+
+# -- the jobs (module-level functions: they run in the workers) -----------------------------------
+def lesson_metrics(ref: LessonRef, values: Mapping[str, Any]) -> dict[str, float]:
+    """One whole headless run and its summary metrics (one point of a sweep)."""
+    lesson = ref.load()(**values)
+    lesson.run()
+    return lesson.metrics()
+
+
+def lesson_comparison(ref: LessonRef, values: Mapping[str, Any]) -> list[Comparison]:
+    """Whole runs over the lesson's ``compare_values`` (trails and signals for the UI)."""
+    return ref.load()(**values).comparison()
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: exit as soon as the parent is gone instead of lingering."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True, name="cbf-parent-watch").start()
+
+
+class JobRunner:
+    """A lazily started process pool plus a thread for classes no worker can import."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, workers or min(2, os.cpu_count() or 1))
+        self._pool: ProcessPoolExecutor | None = None
+        self._thread: ThreadPoolExecutor | None = None
+        self._lock = threading.Lock()
+        self.processes = True  # False once processes turned out to be unavailable here
+
+    def _executor(self, in_process: bool) -> Executor:
+        with self._lock:
+            if in_process or not self.processes:
+                if self._thread is None:
+                    self._thread = ThreadPoolExecutor(self.workers,
+                                                      thread_name_prefix="cbf-job")
+                return self._thread
+            if multiprocessing.parent_process() is not None:
+                raise RuntimeError("no nested job pools inside a worker")
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(
+                    self.workers, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_exit_with_parent, initargs=(os.getpid(),),
+                    max_tasks_per_child=MAX_TASKS_PER_WORKER)
+            return self._pool
+
+    def submit(self, fn: Callable[..., T], *args: Any, in_process: bool = False) -> Future[T]:
+        """Run ``fn(*args)`` in a worker (``in_process``: on this process's job thread).
+        A pool broken by a crashed worker is replaced; processes that cannot start at all
+        (a sandbox) make every later job run on the thread."""
+        try:
+            return self._executor(in_process).submit(fn, *args)
+        except BrokenProcessPool:
+            self._drop_pool()
+            return self._executor(in_process).submit(fn, *args)
+        except (OSError, PermissionError) as err:
+            log.warning("worker processes unavailable (%s); jobs run on a thread", err)
+            self.processes = False
+            return self._executor(True).submit(fn, *args)
+
+    def submit_lesson(self, fn: Callable[[LessonRef, Mapping[str, Any]], T],
+                      lesson_cls: type[Lesson], values: Mapping[str, Any]) -> Future[T]:
+        """A lesson job: in a worker when the class can be imported there, else here."""
+        return self.submit(fn, LessonRef.of(lesson_cls), dict(values),
+                           in_process=not importable(lesson_cls))
+
+    def _drop_pool(self) -> None:
+        with self._lock:
+            pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+
+    def shutdown(self) -> None:
+        """Stop at once: queued jobs are cancelled and running workers terminated (a server
+        that exits must not wait for a long comparison to finish)."""
+        self._drop_pool()
+        with self._lock:
+            thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.shutdown(wait=False, cancel_futures=True)
+        for child in multiprocessing.active_children():
+            child.terminate()
+
+
+_runner: JobRunner | None = None
+_runner_lock = threading.Lock()
+
+
+def runner() -> JobRunner:
+    """The process-wide runner shared by every face."""
+    global _runner
+    with _runner_lock:
+        if _runner is None:
+            _runner = JobRunner()
+        return _runner
+
+
+def configure(workers: int | None) -> JobRunner:
+    """Replace the process-wide runner with one of ``workers`` processes (CLI ``--workers``)."""
+    global _runner
+    with _runner_lock:
+        old, _runner = _runner, JobRunner(workers)
+    if old is not None:
+        old.shutdown()
+    return _runner
+
+
+def shutdown() -> None:
+    global _runner
+    with _runner_lock:
+        old, _runner = _runner, None
+    if old is not None:
+        old.shutdown()
