@@ -10,8 +10,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from lessons import REGISTRY
+from lessons import REGISTRY, recordings
 from lessons.core.params import ParamError, ParamSet
+from lessons.recording import RecordingError, load_recording
 
 from . import jobs
 from .runs import run_csv, run_json_file, run_lesson, show_value, sweep_csv, sweep_table
@@ -130,7 +131,28 @@ def _values(lesson_id: str, assignments: list[str]) -> dict[str, Any]:
     cls = REGISTRY.get(lesson_id)
     if cls is None:
         raise KeyError(f"unknown lesson {lesson_id!r}; known: {', '.join(REGISTRY)}")
-    return ParamSet(cls.PARAMS).parse_assignments(assignments)
+    params = ParamSet(cls.PARAMS)
+    return params.parse_assignments([_user_file(params, a) for a in assignments])
+
+
+def _user_file(params: ParamSet, assignment: str) -> str:
+    """``recording=my.csv``: on the command line the user may name their own file, which is
+    read and validated here and handed to the lesson by reference, as every face does."""
+    name, sep, text = assignment.partition("=")
+    param = params.by_name.get(name.strip())
+    if not sep or param is None or param.kind != "recording":
+        return assignment
+    try:
+        return f"{name}={param.validate(text.strip())}"
+    except ParamError:
+        pass
+    try:
+        recording = load_recording(text.strip())
+        ref = recordings.register(Path(text.strip()).expanduser().read_text("utf-8"),
+                                  source=recording.source)
+    except RecordingError as err:
+        raise ParamError(param.name, str(err)) from None
+    return f"{name}={ref}"
 
 
 def _run(args: argparse.Namespace) -> int:

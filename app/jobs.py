@@ -89,12 +89,14 @@ def _exit_with_parent(parent_pid: int) -> None:
 class JobRunner:
     """A lazily started process pool plus a thread for classes no worker can import."""
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, processes: bool = True) -> None:
+        """``processes=False``: every job on threads of this process (tests that patch a
+        lesson in this process, sandboxes without processes)."""
         self.workers = max(1, workers or min(2, os.cpu_count() or 1))
         self._pool: ProcessPoolExecutor | None = None
         self._thread: ThreadPoolExecutor | None = None
         self._lock = threading.Lock()
-        self.processes = True  # False once processes turned out to be unavailable here
+        self.processes = processes
 
     def _executor(self, in_process: bool) -> Executor:
         with self._lock:

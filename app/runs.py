@@ -1,20 +1,27 @@
 """Headless runs and sweeps shared by the CLI and the REST API (one implementation).
 
 Both faces call these functions, so a CSV written by ``cbf-lab run`` and one served by
-``POST /api/lessons/{id}/runs`` are the same text, and a sweep table has the same rows.
+``POST /api/lessons/{id}/runs`` are the same text, and a sweep table has the same rows. The
+functions a server runs in its worker processes (``run_to_file``, ``probe_metrics``) live here
+too: they import nothing of a web framework, so a worker starts fast.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, TextIO
+
+import numpy as np
 
 from lessons import get_lesson
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError, ParamSet
 
 from . import jobs
+from .jobs import LessonRef
 
 
 def build_lesson(lesson_id: str, values: Mapping[str, Any]) -> Lesson:
@@ -46,16 +53,16 @@ def planned_steps(lesson_id: str, values: Mapping[str, Any]) -> int:
     Mirrors ``Lesson.reset`` (which allocates the whole history up front), so a caller can refuse
     an oversized run before paying for it. Raises ``ParamError`` for invalid values.
     """
-    ps = ParamSet(get_lesson(lesson_id).PARAMS, dict(values))
-    return math.ceil(ps["duration"] / ps["dt"] - 1e-9)
+    cls = get_lesson(lesson_id)
+    return cls.planned_steps(ParamSet(cls.PARAMS, dict(values)).values)
 
 
-def metric_names(lesson_id: str, values: Mapping[str, Any]) -> list[str]:
+def probe_metrics(ref: LessonRef, values: Mapping[str, Any]) -> list[str]:
     """The metric names a run with these values reports, from the shortest allowed run.
 
     Lets a sweep reject a misspelt metric before it spends minutes on the real runs.
     """
-    cls = get_lesson(lesson_id)
+    cls = ref.load()
     ps = ParamSet(cls.PARAMS, dict(values))
     dur = ps.by_name["duration"]
     short = max(ps["dt"], dur.min or 0.0)
@@ -64,6 +71,50 @@ def metric_names(lesson_id: str, values: Mapping[str, Any]) -> list[str]:
     lesson = cls(**{**ps.values, "duration": short})
     lesson.run()
     return list(lesson.metrics())
+
+
+def metric_names(lesson_id: str, values: Mapping[str, Any]) -> list[str]:
+    return probe_metrics(LessonRef.of(get_lesson(lesson_id)), values)
+
+
+class AnswerTooLarge(ValueError):
+    """A run whose answer would exceed the caller's cell limit (raised before it runs)."""
+
+    def __init__(self, cells: int, rows: int, limit: int) -> None:
+        super().__init__(f"the answer would have {cells} cells ({rows} rows); the API allows "
+                         f"{limit}")
+        self.cells, self.rows, self.limit = cells, rows, limit
+
+    def __reduce__(self) -> tuple:  # crosses from a worker process intact
+        return (AnswerTooLarge, (self.cells, self.rows, self.limit))
+
+
+@dataclass(frozen=True)
+class RunFile:
+    """A finished run written to ``path`` (by a worker; the server streams and deletes it)."""
+
+    path: str
+    media_type: str
+    rows: int
+
+
+def run_to_file(ref: LessonRef, values: Mapping[str, Any], fmt: str, path: str,
+                max_cells: int) -> RunFile:
+    """Build, check the answer's size, run, and write CSV or the API's JSON document to
+    ``path`` a block of rows at a time (a 50 MB answer never sits in memory as one string)."""
+    lesson = ref.load()(**values)
+    cells = lesson.n_steps * (len(lesson.history.columns) + 1)
+    if cells > max_cells:
+        raise AnswerTooLarge(cells, lesson.n_steps, max_cells)
+    lesson.run()
+    with open(path, "w", encoding="utf-8") as out:
+        if fmt == "csv":
+            out.write(run_csv(lesson))
+            media = "text/csv; charset=utf-8"
+        else:
+            write_run_json(lesson, out)
+            media = "application/json"
+    return RunFile(path, media, len(lesson.history))
 
 
 def check_metrics(wanted: Sequence[str], known: Sequence[str],
@@ -111,6 +162,40 @@ def sweep_rows(table: Sequence[tuple[Any, Mapping[str, float]]],
                metrics: Sequence[str]) -> list[list[Any]]:
     """``[value, metric...]`` per run; a metric a run did not report is NaN, not a crash."""
     return [[v, *(float(res.get(m, math.nan)) for m in metrics)] for v, res in table]
+
+
+def finite(x: Any) -> Any:
+    """JSON has no NaN or infinity: an undefined number is null."""
+    if isinstance(x, float | np.floating):
+        return float(x) if math.isfinite(x) else None
+    return x
+
+
+def jsonable(values: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: list(v) if isinstance(v, tuple) else finite(v) for k, v in values.items()}
+
+
+def write_run_json(lesson: Lesson, out: TextIO, block: int = 2000) -> None:
+    """The API's answer for a run: lesson, params, columns, rows (null where a number is
+    undefined), summary of metrics."""
+    h = lesson.history
+    head = {"lesson": lesson.id, "params": jsonable(lesson.p),
+            "columns": [*h.columns, "status"]}
+    out.write(json.dumps(head, allow_nan=False, separators=(",", ":"))[:-1] + ',"rows":[')
+    data, status = h.matrix(), h.status
+    for start in range(0, len(h), block):
+        part = data[start:start + block]
+        cells = part.astype(object) if not np.all(np.isfinite(part)) else part
+        if cells is not part:
+            cells[~np.isfinite(part)] = None
+        rows = cells.tolist()
+        for row, s in zip(rows, status[start:start + block], strict=True):
+            row.append(s)
+        text = json.dumps(rows, allow_nan=False, separators=(",", ":"))[1:-1]
+        out.write(("," if start else "") + text)
+    summary = {k: finite(v) for k, v in lesson.metrics().items()}
+    out.write('],"summary":' + json.dumps(summary, allow_nan=False, separators=(",", ":"))
+              + "}")
 
 
 def show_value(value: Any) -> str:

@@ -131,8 +131,7 @@ class EnergyCBF(Lesson):
 
     # -- setup -----------------------------------------------------------------------------
     def _setup(self) -> None:
-        if not hasattr(self, "robot"):
-            self.robot = Puma560(with_armature=True)
+        self.robot = Puma560(with_armature=True)  # the model is parsed once per process
         modes = MODES if self.p["ghosts"] else (self.p["mode"],)
         q0 = np.array(self.p["q0"], dtype=float)
         self.sims = {m: ArmSim(m, q0.copy(), np.zeros(6), SafetyFilter(6, 1, -1.0, 1.0),

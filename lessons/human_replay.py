@@ -20,6 +20,7 @@ import math
 import numpy as np
 from scipy.signal import savgol_filter
 
+from . import recordings
 from .core.barriers import Row
 from .core.lesson import Comparison, Lesson, Plot, XYPlot
 from .core.params import Param, ParamError
@@ -38,7 +39,7 @@ from .core.scene import (
     comparison_trails,
 )
 from .perception import ObstacleEstimator
-from .recording import RecordingError, load_recording
+from .recording import Recording, RecordingError
 from .robots.cobot import Cobot, ur5_package_root, ur5_urdf_path
 
 LIGHT_BLUE = (90, 180, 240)
@@ -106,8 +107,10 @@ class HumanReplay(Lesson):
               "error (scoring uses the safety radius only)", "m", min=0.0, max=0.2),
         Param("qdot_max", 3.0, "joint velocity bound", "rad/s", min=0.1, max=3.2),
         Param("qddot_max", 30.0, "joint acceleration bound", "rad/s²", min=0.5, max=50.0),
-        Param("recording", "", "obstacle recording CSV (t,x,y,z); empty: the shipped one",
-              kind="path", resets=True),
+        Param("recording", recordings.DEFAULT, "the obstacle's recording: a shipped one, or "
+              "one you upload (CSV with columns t,x,y,z in metres, robot base frame)",
+              kind="recording",
+              choices=tuple(recordings.SHIPPED), resets=True),
         Param("speed", 1.0, "replay speed of the recording", "×", min=0.25, max=2.0,
               resets=True),
         Param("line_half_length", 0.3, "half length of the nominal line along y", "m",
@@ -115,7 +118,8 @@ class HumanReplay(Lesson):
         Param("line_period", 6.0, "period of the back-and-forth motion", "s", min=1.0,
               max=30.0),
         Param("dt", 0.004, "control period", "s", min=0.001, max=0.01, resets=True),
-        Param("duration", 30.0, "simulated time", "s", min=0.1, max=120.0, resets=True),
+        Param("duration", 0.0, "simulated time; 0 (the default) replays the whole recording",
+              "s", min=0.0, max=1200.0, resets=True),
     )
     plots = (
         Plot("CBF h (Fig. 13)", ("h_min", "h_filter"), "m"),
@@ -139,14 +143,10 @@ class HumanReplay(Lesson):
         p = self.p
         if p["savgol_window"] % 2 == 0 or p["savgol_order"] >= p["savgol_window"]:
             raise ParamError("savgol_window", "must be odd and larger than savgol_order")
-        if not hasattr(self, "robot"):
-            self.robot = Cobot()
-            self.ee_robot = Cobot()  # a second data set: commanded/actual EE without cache churn
-        self.recording = self._load(p["recording"])
+        self.robot = Cobot()  # the model is parsed once per process
+        self.ee_robot = Cobot()  # a second data set: commanded/actual EE without cache churn
+        self.recording = _recording(p["recording"])
         self.rec_t = (self.recording.t - self.recording.t[0]) / p["speed"]
-        if p["duration"] > self.rec_t[-1] + 1e-9:
-            raise ParamError("duration", f"the recording lasts {self.rec_t[-1]:.2f} s at speed "
-                             f"{p['speed']:g}; choose at most that")
         self._truth_setup()
         method = "fd" if p["differentiator"] == "finite-difference" else "savgol"
         self.estimator = ObstacleEstimator(method, p["savgol_window"], p["savgol_order"],
@@ -164,11 +164,18 @@ class HumanReplay(Lesson):
         self.line_center = self.robot.ee(self.q_cmd, self.v_cmd)[0].copy()
         self._paths = {"cmd": [], "act": [], "ref": []}
 
-    def _load(self, path: str):
-        try:
-            return load_recording(path or None)
-        except RecordingError as err:
-            raise ParamError("recording", str(err)) from None
+    @classmethod
+    def planned_duration(cls, values) -> float:
+        """The recording's length at the replay speed, or a shorter ``duration``; a longer
+        one is refused by name."""
+        length = _recording(values["recording"]).duration / values["speed"]
+        if values["duration"] == 0:
+            return length
+        if values["duration"] > length + 1e-9:
+            raise ParamError("duration", f"{values['duration']:g} s is longer than the "
+                             f"recording ({length:.2f} s at speed {values['speed']:g}); choose "
+                             "at most that, or 0 for all of it")
+        return float(values["duration"])
 
     def _truth_setup(self) -> None:
         """The obstacle 'as it really moved', for scoring only: the samples resampled on a
@@ -357,6 +364,13 @@ class HumanReplay(Lesson):
             out["tracking_rms"] = float(np.sqrt(np.mean(np.sum((self._path("ee") - ref) ** 2,
                                                                axis=1))))
         return out
+
+
+def _recording(ref: str) -> Recording:
+    try:
+        return recordings.resolve(ref)
+    except RecordingError as err:
+        raise ParamError("recording", str(err)) from None
 
 
 def _h_color(h: float) -> tuple[int, int, int]:

@@ -104,8 +104,7 @@ class PumaWrist(Lesson):
                 "filter_us")
 
     def _setup(self) -> None:
-        if not hasattr(self, "robot"):
-            self.robot = Puma560(with_armature=False)
+        self.robot = Puma560(with_armature=False)  # the model is parsed once per process
         self.q = np.array(self.p["q0"], dtype=float)
         self.filter = SafetyFilter(6, 1, -self.p["qdot_max"], self.p["qdot_max"])
         self.p_wrist, self.J = self.robot.wrist_kinematics(self.q)

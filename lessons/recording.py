@@ -17,8 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-RECORDINGS_DIR = Path(__file__).parents[1] / "assets" / "recordings"
-DEFAULT_RECORDING = "box_carry.csv"
 REQUIRED_COLUMNS = ("t", "x", "y", "z")
 
 MAX_BYTES = 50 * 2**20  # 50 MiB; larger files are refused before they are read
@@ -59,13 +57,10 @@ class Recording:
         return int(self.t.size)
 
 
-def load_recording(path: str | Path | None = None) -> Recording:
-    """Read and validate a recording; ``None`` is the shipped one.
-
-    Relative paths resolve against ``assets/recordings`` (not the working directory), so a
-    lesson parameter like ``box_carry.csv`` means the same thing from the UI, CLI and tests.
-    """
-    file = _resolve(path)
+def load_recording(path: str | Path) -> Recording:
+    """Read and validate a recording file the user named (the command line, tests); lessons
+    take recordings by reference instead (``lessons.recordings``)."""
+    file = Path(path).expanduser()
     if not file.is_file():
         what = "is a directory, not a file" if file.is_dir() else "does not exist"
         raise RecordingError(f"{file}: {what}")
@@ -81,15 +76,6 @@ def load_recording(path: str | Path | None = None) -> Recording:
             f"{file}: not a UTF-8 text file (undecodable byte at offset {exc.start})"
         ) from None
     return parse_recording(text, source=str(file))
-
-
-def _resolve(path: str | Path | None) -> Path:
-    if path is None:
-        return RECORDINGS_DIR / DEFAULT_RECORDING
-    path = Path(path).expanduser()
-    if path.is_absolute() or path.exists():  # a user's file, relative to where they run
-        return path
-    return RECORDINGS_DIR / path  # a shipped recording by name
 
 
 def parse_recording(text: str, source: str = "<text>") -> Recording:

@@ -21,6 +21,7 @@ from fastapi.testclient import TestClient
 import lessons.core.safety_filter as safety_filter
 from app.api import Limits, create_app, start_api
 from app.cli import main
+from app.jobs import JobRunner
 from app.runs import planned_steps, run_lesson
 from lessons import REGISTRY
 from lessons.phase_plane import PhasePlane
@@ -32,6 +33,24 @@ LESSONS = list(REGISTRY)
 def client():
     with TestClient(create_app()) as c:
         yield c
+
+
+@pytest.fixture
+def local_client():
+    """Runs on threads of this process: for tests that patch a lesson here."""
+    with TestClient(create_app(runner=JobRunner(processes=False))) as c:
+        yield c
+
+
+def resolve(spec: dict[str, Any], node: dict[str, Any]) -> dict[str, Any]:
+    """Follow ``$ref`` (and a nullable ``anyOf``) to the schema it names."""
+    while True:
+        if "$ref" in node:
+            node = spec["components"]["schemas"][node["$ref"].rsplit("/", 1)[1]]
+        elif "anyOf" in node:
+            node = next(n for n in node["anyOf"] if n.get("type") != "null")
+        else:
+            return node
 
 
 def short(lesson_id: str, **extra: Any) -> dict[str, Any]:
@@ -77,9 +96,8 @@ def test_openapi_documents_each_lesson_with_ranges(client):
     spec = client.get("/openapi.json").json()
     for lesson_id, cls in REGISTRY.items():
         op = spec["paths"][f"/api/lessons/{lesson_id}/runs"]["post"]
-        props = op["requestBody"]["content"]["application/json"]["schema"]["properties"]
-        ref = props["params"]["$ref"].rsplit("/", 1)[1]
-        params = spec["components"]["schemas"][ref]["properties"]
+        body = resolve(spec, op["requestBody"]["content"]["application/json"]["schema"])
+        params = resolve(spec, body["properties"]["params"])["properties"]
         assert list(params) == [p.name for p in cls.PARAMS]
         for p in cls.PARAMS:
             if p.kind == "float":
@@ -124,11 +142,11 @@ def test_round_trip(client, lesson_id):
 
 
 @pytest.mark.parametrize("lesson_id", LESSONS)
-def test_csv_equals_cli_byte_for_byte(client, lesson_id, fixed_clock, capsys):
+def test_csv_equals_cli_byte_for_byte(local_client, lesson_id, fixed_clock, capsys):
     values = short(lesson_id, gamma=7)
     if lesson_id == "disk-2d":
         values["obstacle"] = [1, 1.2]
-    r = client.post(f"/api/lessons/{lesson_id}/runs", json={"params": values},
+    r = local_client.post(f"/api/lessons/{lesson_id}/runs", json={"params": values},
                     headers={"Accept": "text/csv"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
     sets = [f"{k}={','.join(map(str, v)) if isinstance(v, list) else v}"
@@ -203,13 +221,18 @@ def test_malformed_body_422(client, raw, needle):
     assert r.status_code == 422 and needle in r.json()["detail"]
 
 
-def test_path_parameters_take_bare_names_only(client):
+def test_recordings_are_references_never_paths(client):
+    names = ["/etc/passwd", "/proc/self/environ", "../../etc/passwd", "~", "~root",
+             "~nosuchuser", ".env", "x" * 5000, "box_carry", "upload-" + "0" * 31]
     for lesson_id, cls in REGISTRY.items():
         for p in cls.PARAMS:
-            if p.kind == "path":
+            if p.kind != "recording":
+                continue
+            for name in names:
                 r = client.post(f"/api/lessons/{lesson_id}/runs",
-                                json={"params": {p.name: "/etc/passwd"}})
-                assert r.status_code == 422 and r.json()["parameter"] == p.name
+                                json={"params": {p.name: name}})
+                assert r.status_code == 422 and r.json()["parameter"] == p.name, r.text
+                assert len(r.text) < 400 and "root:" not in r.text
 
 
 def test_unknown_lesson_404(client):
@@ -233,7 +256,7 @@ def test_oversized_requests_are_refused_before_running(client):
         r = client.post(f"/api/lessons/phase-plane/{kind}", json=body)
         assert time.perf_counter() - t0 < 1.0
         assert r.status_code == 413 and needle in r.json()["detail"], r.text
-    r = client.post("/api/lessons/phase-plane/runs", content=b" " * 300_000)
+    r = client.post("/api/lessons/phase-plane/runs", content=b" " * 1_100_000)
     assert r.status_code == 413 and "bytes" in r.json()["detail"]
 
 
@@ -262,7 +285,8 @@ def test_full_server_503_with_retry_after_then_recovers(monkeypatch):
     monkeypatch.setitem(REGISTRY, SlowLesson.id, SlowLesson)
     SlowLesson.started.clear()
     SlowLesson.release.clear()
-    with TestClient(create_app(max_concurrent_runs=1)) as c:
+    with TestClient(create_app(max_concurrent_runs=1,
+                               runner=JobRunner(processes=False))) as c:
         held: dict[str, httpx.Response] = {}
         body = {"params": {"duration": 0.01}}
         worker = threading.Thread(target=lambda: held.update(
@@ -285,15 +309,15 @@ def test_full_server_503_with_retry_after_then_recovers(monkeypatch):
         assert c.get("/api/health").json()["active_runs"] == 0
 
 
-def test_unexpected_failure_is_a_500_not_a_crash(monkeypatch, client):
+def test_unexpected_failure_is_a_500_not_a_crash(monkeypatch, local_client):
     def broken(self):
         raise RuntimeError("boom")
 
     monkeypatch.setattr(PhasePlane, "_step", broken)
-    r = client.post("/api/lessons/phase-plane/runs", json={"params": {"duration": 0.01}})
+    r = local_client.post("/api/lessons/phase-plane/runs", json={"params": {"duration": 0.01}})
     assert r.status_code == 500 and "boom" in r.json()["detail"]
     monkeypatch.undo()
-    assert client.get("/api/health").json()["active_runs"] == 0
+    assert local_client.get("/api/health").json()["active_runs"] == 0
 
 
 # -- sweeps ----------------------------------------------------------------------------------------

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lessons import recordings
 from lessons.core.params import ParamError
 from lessons.human_replay import HumanReplay
 
@@ -64,26 +65,30 @@ def test_finite_difference_differentiator_runs():
     assert np.all(np.isfinite(L.history.matrix()))
 
 
-def test_bad_recording_is_a_clear_parameter_error(tmp_path):
-    bad = tmp_path / "bad.csv"
-    bad.write_text("t,x,y\n0,1,2\n")
-    with pytest.raises(ParamError, match="recording") as err:
-        HumanReplay(recording=str(bad))
-    assert "z" in str(err.value)
-    with pytest.raises(ParamError, match="recording"):
-        HumanReplay(recording=str(tmp_path / "missing.csv"))
+def test_a_recording_is_named_by_reference_never_by_path(tmp_path):
+    csv = tmp_path / "mine.csv"
+    csv.write_text("t,x,y,z\n" + "\n".join(f"{i / 100:.2f},2,0,0.4" for i in range(300)))
+    for ref in (str(csv), "mine.csv", "upload-" + "f" * 32):
+        with pytest.raises(ParamError, match="recording") as err:
+            HumanReplay(recording=ref)
+        assert str(tmp_path) not in str(err.value)
 
 
-def test_user_recording_loads_and_duration_is_checked(tmp_path):
+def test_user_recording_plays_to_its_end_and_duration_is_checked():
     t = np.arange(0, 5, 0.01)
     rows = "\n".join(f"{x:.2f},{2.0:.3f},{0.5 * np.sin(x):.4f},0.4" for x in t)
-    path = tmp_path / "mine.csv"
-    path.write_text("t,x,y,z\n" + rows + "\n")
-    L = HumanReplay(recording=str(path), duration=4.0)
+    ref = recordings.register("t,x,y,z\n" + rows + "\n", source="mine.csv")
+    L = HumanReplay(recording=ref)
+    assert L.duration == pytest.approx(4.99, abs=0.005)  # default: the whole recording
     L.run()
     assert L.metrics()["d_min"] > 1.0  # the box stayed 2 m away
+    assert HumanReplay(recording=ref, duration=4.0).n_steps == 1000
+    with pytest.raises(ParamError, match="^duration: 10 s is longer than the recording"):
+        HumanReplay(recording=ref, duration=10.0)
+    lesson = HumanReplay(duration=1.0)
     with pytest.raises(ParamError, match="duration"):
-        HumanReplay(recording=str(path), duration=10.0)
+        lesson.set(recording=ref, duration=10.0)
+    assert lesson.p["recording"] == "box_carry.csv" and lesson.duration == pytest.approx(1.0)
 
 
 def test_even_window_rejected():

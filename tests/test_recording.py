@@ -11,11 +11,13 @@ import numpy as np
 import pytest
 
 from lessons import recording as rec
+from lessons import recordings
+from lessons.core.params import UPLOAD_REF
 from lessons.perception import ObstacleEstimator
 from lessons.recording import RecordingError, load_recording, parse_recording
 
-GENERATOR = rec.RECORDINGS_DIR / "make_box_carry.py"
-SHIPPED = rec.RECORDINGS_DIR / "box_carry.csv"
+SHIPPED = recordings.shipped_path("box_carry.csv")
+GENERATOR = SHIPPED.parent / "make_box_carry.py"
 
 
 def csv_text(n: int = 300, rate: float = 100.0, header: str = "t,x,y,z",
@@ -46,7 +48,7 @@ def distance_to_working_line(p: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def shipped() -> rec.Recording:
-    return load_recording()
+    return recordings.resolve("")
 
 
 def test_shipped_recording_is_30_s_at_100_hz(shipped: rec.Recording) -> None:
@@ -54,7 +56,7 @@ def test_shipped_recording_is_30_s_at_100_hz(shipped: rec.Recording) -> None:
     assert shipped.rate_hz == pytest.approx(100.0, rel=1e-6)
     assert shipped.p.shape == (len(shipped), 3)
     assert shipped.t[0] == 0.0
-    assert shipped.source == str(SHIPPED)
+    assert shipped.source == "box_carry.csv"
 
 
 def test_shipped_recording_has_a_few_short_dropouts(shipped: rec.Recording) -> None:
@@ -108,10 +110,52 @@ def test_generator_rewrites_the_csv_byte_identically(tmp_path: Path) -> None:
     assert out.read_bytes() == SHIPPED.read_bytes()
 
 
-def test_relative_paths_resolve_in_the_recordings_dir(shipped: rec.Recording) -> None:
-    again = load_recording("box_carry.csv")
-    assert again.source == shipped.source
+def test_shipped_recording_by_name_equals_the_file(shipped: rec.Recording) -> None:
+    again = load_recording(SHIPPED)
     np.testing.assert_array_equal(again.p, shipped.p)
+    assert recordings.resolve("box_carry.csv") is shipped  # parsed once per process
+    assert not shipped.p.flags.writeable
+
+
+# ---- references: what a lesson parameter may name --------------------------------------------
+
+def test_registered_text_gets_a_content_id_that_resolves() -> None:
+    text = csv_text()
+    ref = recordings.register(text, source="mine.csv")
+    assert UPLOAD_REF.fullmatch(ref)
+    assert recordings.register(text, source="again.csv") == ref  # same content, same id
+    np.testing.assert_array_equal(recordings.resolve(ref).p, parse_recording(text).p)
+
+
+def test_register_refuses_bad_content_quoting_only_the_users_file() -> None:
+    with pytest.raises(RecordingError, match=r"^mine\.csv, line 2: header lacks"):
+        recordings.register("# c\nt,x,y\n0,1,2\n", source="mine.csv")
+
+
+@pytest.mark.parametrize("ref", ["/etc/passwd", "../box_carry.csv", "~", "~root", ".env",
+                                 "upload-" + "0" * 31, "x" * 5000, "box_carry"])
+def test_anything_but_a_reference_is_refused_without_reading_it(ref: str) -> None:
+    with pytest.raises(RecordingError) as err:
+        recordings.resolve(ref)
+    assert len(str(err.value)) < 120
+
+
+def test_an_unknown_or_expired_upload_is_named_as_such(monkeypatch) -> None:
+    ref = recordings.register(csv_text(n=400))
+    (recordings.cache_root() / "recordings" / f"{ref}.csv").unlink()
+    recordings._load_upload.cache_clear()
+    with pytest.raises(RecordingError, match="unknown or expired upload"):
+        recordings.resolve(ref)
+
+
+def test_old_uploads_expire() -> None:
+    ref = recordings.register(csv_text(n=500))
+    path = recordings.cache_root() / "recordings" / f"{ref}.csv"
+    old = path.stat().st_mtime - recordings.UPLOAD_TTL_S - 10
+    import os
+    os.utime(path, (old, old))
+    recordings.register(csv_text(n=600))
+    assert not path.exists()
 
 
 # ---- what a valid file may look like --------------------------------------------------------

@@ -198,9 +198,23 @@ def build_control(gui: Any, param: Param, value: Any, on_change: OnChange) -> Co
         c._bind(gui.add_checkbox(label, bool(value), hint=hint), bool)
     elif kind == "choice":
         c._bind(gui.add_dropdown(label, param.choices, initial_value=value, hint=hint))
-    else:  # path
-        c._bind(gui.add_text(label, str(value), hint=hint), str, typed=True)
+    else:  # a recording: the shipped ones, plus the current one if it was uploaded
+        c = _RecordingChoice(param, on_change)
+        c._bind(gui.add_dropdown(label, _recording_options(param, value),
+                                 initial_value=value or param.choices[0], hint=hint))
     return c
+
+
+def _recording_options(param: Param, value: str) -> tuple[str, ...]:
+    return tuple(param.choices) + ((value,) if value and value not in param.choices else ())
+
+
+class _RecordingChoice(Control):
+    """A dropdown of recordings; an upload adds its id as an option."""
+
+    def _show(self, value: Any) -> None:
+        self.handle.options = _recording_options(self.param, value)
+        self.handle.value = value or self.param.choices[0]
 
 
 def _vector(gui: Any, param: Param, value: Any, label: str, hint: str) -> Any:

@@ -180,7 +180,7 @@ class LessonPanels:
         uploads: dict[str, Any] = {}
         with gui.add_folder("Files", expand_by_default=True):
             for p in lesson.PARAMS:
-                if p.kind != "path":
+                if p.kind != "recording":
                     continue
                 button = gui.add_upload_button(
                     f"Load your own {p.display}", icon=viser.Icon.FILE_UPLOAD,

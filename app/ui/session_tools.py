@@ -8,10 +8,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from lessons import recordings
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError
+from lessons.recording import RecordingError
 
-from .files import UploadError, UploadStore, export_run
+from .files import UploadError, UploadStore, export_run, safe_name
 from .panels import LessonPanels, error_modal
 from .sweep import SweepResult, SweepRunner, plan_sweep
 
@@ -31,18 +33,23 @@ class SessionTools:
     _fail: Callable[..., None]
 
     def upload(self, name: str, filename: str, content: bytes) -> bool:
-        """A file for path parameter ``name``: stored in the tab's upload directory and
-        handed to the lesson; a refusal leaves the current run and its file untouched."""
+        """A file for recording parameter ``name``: validated and stored by content, and its
+        reference handed to the lesson; a refusal leaves the current run and its recording
+        untouched, and quotes only the user's own file."""
         with self.lock:
             try:
-                path = str(self.uploads.store(filename, content))
-            except UploadError as err:
+                if len(content) > self.uploads.limit:
+                    raise UploadError(f"{filename} is {len(content) / 2**20:.1f} MiB; uploads "
+                                      f"are limited to {self.uploads.limit / 2**20:g} MiB")
+                ref = recordings.register(content.decode("utf-8"), source=safe_name(filename))
+            except UnicodeDecodeError:
+                self._refuse_upload(filename, f"{filename}: not a UTF-8 text file")
+                return False
+            except (UploadError, RecordingError) as err:
                 self._refuse_upload(filename, str(err))
                 return False
-            ok = self.apply({name: path}, on_refused=lambda msg: self._refuse_upload(
-                filename, msg.replace(path, filename)))
-            self.uploads.keep_only(str(v) for k, v in self.lesson.p.items()
-                                   if self.lesson.params.by_name[k].kind == "path")
+            ok = self.apply({name: ref}, on_refused=lambda msg: self._refuse_upload(filename,
+                                                                                     msg))
             if ok:
                 self.notify(f"{filename} loaded", "The run restarted with it.")
             return ok

@@ -119,12 +119,14 @@ class Lesson(ABC):
         before = dict(self.params.values)
         self.params.update(changes)  # validates every value first; raises before changing
         if any(self.params.by_name[n].resets for n in changes):
+            state = dict(self.__dict__)  # reset() rebinds attributes: a shallow copy restores
             try:
-                type(self)(**self.params.values)  # a dry build catches what only setup sees
+                self.reset()
             except Exception:
+                self.__dict__.clear()
+                self.__dict__.update(state)
                 self.params.values = before
                 raise
-            self.reset()
             return True
         try:
             self._apply_live(set(changes))
@@ -139,12 +141,25 @@ class Lesson(ABC):
         self._configure()
 
     # -- running ----------------------------------------------------------------------------
+    @classmethod
+    def planned_duration(cls, values: Mapping[str, Any]) -> float:
+        """Simulated seconds a run with these (validated) values lasts; lessons whose length
+        depends on data (a recording) override it. Known before anything is built, so a server
+        can refuse an oversized run before paying for it."""
+        return float(values["duration"])
+
+    @classmethod
+    def planned_steps(cls, values: Mapping[str, Any]) -> int:
+        return math.ceil(cls.planned_duration(values) / values["dt"] - 1e-9)
+
     def reset(self) -> None:
-        dt, duration = self.p["dt"], self.p["duration"]
-        steps = math.ceil(duration / dt - 1e-9)
+        """Back to t = 0 with the current parameters. On failure the lesson is left half
+        built; ``set`` restores the previous state around it."""
+        steps = self.planned_steps(self.p)
         if steps > MAX_STEPS:
-            raise ParamError("duration", f"{steps} steps of dt={dt:g} s exceed the limit of "
-                             f"{MAX_STEPS}; shorten duration or enlarge dt")
+            raise ParamError("duration", f"{steps} steps of dt={self.p['dt']:g} s exceed the "
+                             f"limit of {MAX_STEPS}; shorten duration or enlarge dt")
+        self.duration = steps * self.p["dt"]
         self.n_steps = steps
         self.k = 0
         self.t = 0.0
@@ -223,7 +238,7 @@ class Lesson(ABC):
     def seek(self, t: float) -> None:
         """Move the run to time t (the replay timeline): forward by stepping, backward by
         restarting, since every run is deterministic."""
-        t = min(max(t, 0.0), self.n_steps * self.p["dt"])
+        t = min(max(t, 0.0), self.duration)
         if t < self.t - 1e-12:
             self.reset()
         while self.t < t - 1e-12 and self.step():

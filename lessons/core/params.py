@@ -7,20 +7,35 @@ units, ranges and meanings are written once, here in the lesson definition.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-Kind = Literal["float", "int", "vector", "bool", "choice", "path"]
+Kind = Literal["float", "int", "vector", "bool", "choice", "recording"]
+
+#: The id of content a user handed over (an uploaded recording): never a file name.
+UPLOAD_REF = re.compile(r"upload-[0-9a-f]{32}")
+_ECHO = 40  # at most this many characters of a refused value are quoted back
 
 
 class ParamError(ValueError):
     """A parameter value that cannot be accepted; names the parameter and what is allowed."""
 
     def __init__(self, name: str, message: str) -> None:
+        name = name if len(name) <= _ECHO else name[: _ECHO - 1] + "…"  # a client's key, maybe
         super().__init__(f"{name}: {message}")
         self.name = name
         self.message = message
+
+    def __reduce__(self) -> tuple:  # crosses from a worker process intact
+        return (ParamError, (self.name, self.message))
+
+
+def _shown(value: Any) -> str:
+    """A refused value as quoted back in a message: short, whatever the client sent."""
+    text = repr(value)
+    return text if len(text) <= _ECHO else text[: _ECHO - 1] + "…"
 
 
 @dataclass(frozen=True)
@@ -57,8 +72,9 @@ class Param:
             return "one of " + ", ".join(self.choices)
         if self.kind == "bool":
             return "true or false"
-        if self.kind == "path":
-            return "a file path (empty for the default)"
+        if self.kind == "recording":
+            return ("empty for the default, a shipped recording (" + ", ".join(self.choices)
+                    + ") or the id of an uploaded one (upload-…)")
         lo = "-inf" if self.min is None else f"{self.min:g}"
         hi = "inf" if self.max is None else f"{self.max:g}"
         each = f"{self.size} numbers, each " if self.kind == "vector" else ""
@@ -67,13 +83,13 @@ class Param:
 
     def _check_number(self, x: Any, where: str = "") -> float:
         if isinstance(x, bool):
-            raise ParamError(self.name, f"{where}{x!r} is not a number; "
+            raise ParamError(self.name, f"{where}{_shown(x)} is not a number; "
                              f"allowed: {self.range_text()}")
         if not isinstance(x, (int, float)):
             try:
                 x = float(x)
             except (TypeError, ValueError, OverflowError):
-                raise ParamError(self.name, f"{where}{x!r} is not a number; "
+                raise ParamError(self.name, f"{where}{_shown(x)} is not a number; "
                                  f"allowed: {self.range_text()}") from None
         try:
             x = float(x)
@@ -101,7 +117,7 @@ class Param:
             try:
                 items = list(value)
             except TypeError:
-                raise ParamError(self.name, f"{value!r} is not a list of {self.size} "
+                raise ParamError(self.name, f"{_shown(value)} is not a list of {self.size} "
                                  "numbers") from None
             if len(items) != self.size:
                 raise ParamError(self.name, f"needs {self.size} numbers, got {len(items)}")
@@ -111,16 +127,23 @@ class Param:
                 return value
             if isinstance(value, str):
                 return self.parse(value)
-            raise ParamError(self.name, f"{value!r} is not true or false")
+            raise ParamError(self.name, f"{_shown(value)} is not true or false")
         if self.kind == "choice":
             if value not in self.choices:
-                raise ParamError(self.name, f"{value!r} is not allowed; {self.range_text()}")
+                raise ParamError(self.name, f"{_shown(value)} is not allowed; {self.range_text()}")
             return value
-        if self.kind == "path":
-            if not isinstance(value, str):
-                raise ParamError(self.name, f"{value!r} is not a path")
-            return value
+        if self.kind == "recording":
+            return self._check_ref(value)
         raise AssertionError(self.kind)
+
+    def _check_ref(self, value: Any) -> str:
+        """A recording reference: '' (the default), a shipped name or an upload id. Anything
+        else is refused without touching the file system, so no client can name a file."""
+        if isinstance(value, str) and (value == "" or value in self.choices
+                                       or UPLOAD_REF.fullmatch(value)):
+            return value
+        raise ParamError(self.name, f"{_shown(value)} is not a known recording; "
+                         f"allowed: {self.range_text()}")
 
     def parse(self, text: str) -> Any:
         """Read a value from command-line text: ``1,2`` for vectors, ``true`` for booleans."""
@@ -135,7 +158,7 @@ class Param:
                 return True
             if low in ("false", "0", "no", "off"):
                 return False
-            raise ParamError(self.name, f"{text!r} is not true or false")
+            raise ParamError(self.name, f"{_shown(text)} is not true or false")
         return self.validate(text)
 
     def schema(self) -> dict[str, Any]:
@@ -148,8 +171,10 @@ class Param:
             out |= {"min": self.min, "max": self.max}
         if self.kind == "vector":
             out["size"] = self.size
-        if self.kind == "choice":
+        if self.kind in ("choice", "recording"):
             out["choices"] = list(self.choices)
+        if self.kind == "recording":
+            out["pattern"] = UPLOAD_REF.pattern
         return out
 
 

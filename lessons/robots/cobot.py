@@ -42,7 +42,7 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 Q_HOME = np.array([-0.2201, -1.5653, 1.6466, -1.6521, -1.5708, -1.7909])
 
 
-@dataclass
+@dataclass(frozen=True)
 class ControlPoint:
     """A sphere rigidly attached to a link: the CBF keeps the obstacle out of it.
 
@@ -126,6 +126,22 @@ def load_ur5_urdf() -> yourdfpy.URDF:
     return yourdfpy.URDF.load(str(ur5_urdf_path()), filename_handler=handler)
 
 
+def _add_frame(model: pin.Model, cp: ControlPoint) -> int:
+    """An operational frame at the point, so Pinocchio applies the offset in J and J̇q̇."""
+    parent = model.frames[model.getFrameId(cp.frame)]
+    placement = parent.placement * pin.SE3(np.eye(3), cp.offset)
+    return model.addFrame(pin.Frame(f"cp_{cp.name}", parent.parentJoint, placement,
+                                    pin.FrameType.OP_FRAME))
+
+
+@functools.cache
+def _model() -> tuple[pin.Model, list[int]]:
+    """The UR5 with a frame per control point, built once per process; every ``Cobot``
+    shares it (algorithms only read a model) and keeps its own ``pin.Data``."""
+    model = pin.buildModelFromUrdf(str(ur5_urdf_path()))
+    return model, [_add_frame(model, c) for c in CONTROL_POINTS]
+
+
 class Cobot:
     """UR5 kinematics for the CBF: control-point positions, Jacobians and drifts in one pass.
 
@@ -134,26 +150,15 @@ class Cobot:
     """
 
     def __init__(self) -> None:
-        self.model = pin.buildModelFromUrdf(str(ur5_urdf_path()))
+        self.model, self._frame_ids = _model()
         self.nq = self.model.nq
         self.joint_names = [str(n) for n in self.model.names[1:]]
         self.q_home = Q_HOME.copy()
-        self.control_points = [
-            ControlPoint(c.name, c.frame, c.offset.copy(), c.radius) for c in CONTROL_POINTS
-        ]
-        self._frame_ids = [self._add_frame(c) for c in self.control_points]
+        self.control_points = list(CONTROL_POINTS)
         self._ee_id = self.model.getFrameId(EE_FRAME)
         self.data = self.model.createData()
         self._zero = np.zeros(self.model.nv)
         self._state: tuple[np.ndarray, np.ndarray] | None = None
-
-    def _add_frame(self, cp: ControlPoint) -> int:
-        """An operational frame at the point, so Pinocchio applies the offset in J and J̇q̇."""
-        parent = self.model.frames[self.model.getFrameId(cp.frame)]
-        placement = parent.placement * pin.SE3(np.eye(3), cp.offset)
-        frame = pin.Frame(f"cp_{cp.name}", parent.parentJoint, placement,
-                          pin.FrameType.OP_FRAME)
-        return self.model.addFrame(frame)
 
     @property
     def radii(self) -> np.ndarray:

@@ -14,6 +14,8 @@ into these frames by ``link_inertials`` (see ``TOOLBOX_BASE_YAW`` and ``TOOLBOX_
 
 from __future__ import annotations
 
+import functools
+import importlib.resources
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,7 +25,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-URDF_PATH = Path(__file__).resolve().parents[2] / "assets" / "puma560" / "puma560.urdf"
+URDF_PATH = Path(str(importlib.resources.files("lessons.assets") / "puma560" / "puma560.urdf"))
 JOINT_NAMES: tuple[str, ...] = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 LINK_NAMES: tuple[str, ...] = ("base_link", "link1", "link2", "link3", "link4", "link5", "link6")
 WRIST_FRAME = "wrist_center"
@@ -179,6 +181,16 @@ def wrist_position_closed_form(q: Sequence[float]) -> np.ndarray:
 
 
 # --- The Pinocchio model -------------------------------------------------------------------------
+@functools.cache
+def _model(with_armature: bool) -> pin.Model:
+    """The URDF parsed once per process; instances share it (algorithms only read a model)
+    and each keeps its own ``pin.Data``."""
+    model = pin.buildModelFromUrdf(str(URDF_PATH))
+    if with_armature:
+        model.armature = np.array(ARMATURE)
+    return model
+
+
 class Puma560:
     """Pinocchio model + data of the PUMA 560 with rotor inertia.
 
@@ -188,9 +200,7 @@ class Puma560:
     """
 
     def __init__(self, with_armature: bool = True) -> None:
-        self.model = pin.buildModelFromUrdf(str(URDF_PATH))
-        if with_armature:
-            self.model.armature = np.array(ARMATURE)
+        self.model = _model(with_armature)
         self._data = self.model.createData()
         self.q_min = np.array(Q_MIN)
         self.q_max = np.array(Q_MAX)

@@ -1,0 +1,21 @@
+"""What one request may ask for. A request above any limit is refused before it runs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Limits:
+    """``run_steps`` bounds a run's time (about 10 s for the heaviest lesson) and memory;
+    ``run_cells`` (rows x columns) bounds the size of the answer (about 50 MB of JSON);
+    ``body_bytes`` bounds a run or sweep request (a recording inside it included),
+    ``recording_bytes`` an uploaded recording; ``json_depth`` how deeply a body may nest."""
+
+    run_steps: int = 200_000
+    run_cells: int = 4_000_000
+    sweep_steps: int = 500_000
+    sweep_values: int = 64
+    body_bytes: int = 1024 * 1024
+    recording_bytes: int = 8 * 1024 * 1024
+    json_depth: int = 16

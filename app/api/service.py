@@ -1,0 +1,245 @@
+"""What the API does: runs, sweeps and recordings, within limits, in worker processes.
+
+The event loop only reads, validates and answers. Every run executes in the shared job
+runner's worker processes (``app.jobs``), which write their answer to a spool file that is
+streamed back and deleted, so neither a long run nor a 50 MB answer holds up other requests or
+stays in this process's memory. A few runs at a time (``Slots``); more get a quick 503.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import os
+import shutil
+import tempfile
+import threading
+import uuid
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager, suppress
+from dataclasses import dataclass, field
+from typing import Any
+
+from fastapi import Request, Response
+from fastapi.responses import FileResponse, JSONResponse
+from starlette.background import BackgroundTask
+
+from lessons import REGISTRY, recordings
+from lessons.core.lesson import MAX_STEPS, Lesson
+from lessons.core.params import ParamError, ParamSet
+from lessons.recording import RecordingError
+
+from .. import jobs, runs
+from .errors import ApiError, param_error, parse_json, read_body, validate
+from .limits import Limits
+from .schemas import given, run_model, sweep_adapter
+
+log = logging.getLogger("cbf_lab.api")
+
+RETRY_AFTER_S = 2  # a typical run takes well under a second; a sweep a few seconds
+
+
+class Slots:
+    """A non-blocking counting semaphore that can say how many slots are taken."""
+
+    def __init__(self, n: int) -> None:
+        self.n, self.active = n, 0
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def take(self) -> Iterator[None]:
+        with self._lock:
+            if self.active >= self.n:
+                raise ApiError(503, f"all {self.n} run slots are busy; retry in "
+                               f"{RETRY_AFTER_S} s", headers={"Retry-After": str(RETRY_AFTER_S)})
+            self.active += 1
+        try:
+            yield
+        finally:
+            with self._lock:
+                self.active -= 1
+
+
+def lesson_class(lesson_id: str) -> type[Lesson]:
+    cls = REGISTRY.get(lesson_id)
+    if cls is None:
+        raise ApiError(404, f"unknown lesson {lesson_id[:40]!r}; known: {', '.join(REGISTRY)}")
+    return cls
+
+
+def wants_csv(accept: str) -> bool:
+    """True when the Accept header prefers text/csv to JSON (JSON is the default)."""
+    best = {"csv": 0.0, "json": 0.0}
+    for item in accept.split(",")[:20]:
+        media, *opts = (s.strip() for s in item.split(";"))
+        q = 1.0
+        for opt in opts:
+            if opt.startswith("q="):
+                try:
+                    q = float(opt[2:])
+                except ValueError:
+                    q = 0.0
+        if media in ("text/csv", "text/*"):
+            best["csv"] = max(best["csv"], q)
+        elif media in ("application/json", "application/*", "*/*"):
+            best["json"] = max(best["json"], q)
+    return best["csv"] > best["json"]
+
+
+def _too_many_steps(steps: int, limit: int, what: str) -> ApiError:
+    return ApiError(413, f"{what} would take {steps} steps; the API allows {limit}: shorten "
+                    f"duration or enlarge dt (the CLI allows up to {MAX_STEPS})",
+                    parameter="duration", allowed=f"ceil(duration / dt) <= {limit}")
+
+
+@dataclass
+class Service:
+    """The API's state: its limits, run slots, job runner and spool folder."""
+
+    limits: Limits
+    slots: Slots
+    runner: jobs.JobRunner = field(default_factory=jobs.runner)
+    spool: str = field(default_factory=lambda: tempfile.mkdtemp(prefix="cbf-lab-api-"))
+
+    def close(self) -> None:
+        shutil.rmtree(self.spool, ignore_errors=True)
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _steps(self, cls: type[Lesson], values: Mapping[str, Any]) -> int:
+        try:
+            return cls.planned_steps(ParamSet(cls.PARAMS, dict(values)).values)
+        except ParamError as err:
+            raise param_error(cls, err) from None
+
+    async def _job(self, fn: Any, cls: type[Lesson], *args: Any) -> Any:
+        """A lesson job in a worker; a lesson's refusal is the client's fault (422/413), any
+        other failure a bug, logged and answered with a 500."""
+        future = self.runner.submit(fn, jobs.LessonRef.of(cls), *args,
+                                    in_process=not jobs.importable(cls))
+        try:
+            return await asyncio.wrap_future(future)
+        except ParamError as err:
+            raise param_error(cls, err) from None
+        except runs.AnswerTooLarge as err:
+            raise ApiError(413, str(err), parameter="duration") from None
+        except (RecordingError, ValueError) as err:  # input the lesson could not use
+            raise ApiError(422, str(err)) from None
+        except Exception as err:  # a bug, not bad input: log it and answer, don't crash
+            log.exception("run failed")
+            raise ApiError(500, f"run failed: {type(err).__name__}: {err}") from None
+
+    async def _with_recording(self, cls: type[Lesson], values: dict[str, Any],
+                              text: str | None) -> dict[str, Any]:
+        """``recording_csv`` in a request: validated, stored, and used by reference."""
+        if text is None:
+            return values
+        name = next(p.name for p in cls.PARAMS if p.kind == "recording")
+        ref = await self.register(text, "recording_csv")
+        return {**values, name: ref}
+
+    async def register(self, text: str, source: str) -> str:
+        """Store a recording; parsing a few MB of CSV runs in a worker, not on the loop."""
+        try:
+            return await asyncio.wrap_future(self.runner.submit(recordings.register, text,
+                                                                source))
+        except RecordingError as err:
+            raise ApiError(422, str(err), parameter="recording") from None
+
+    # -- runs -------------------------------------------------------------------------------------
+    async def run(self, lesson_id: str, request: Request) -> Response:
+        cls = lesson_class(lesson_id)
+        doc = parse_json(await read_body(request, self.limits.body_bytes),
+                         self.limits.json_depth)
+        req = validate(cls, run_model(cls), doc)
+        values = given(req.params) if req.params is not None else {}
+        values = await self._with_recording(cls, values, getattr(req, "recording_csv", None))
+        steps = self._steps(cls, values)
+        if steps > self.limits.run_steps:
+            raise _too_many_steps(steps, self.limits.run_steps, "this run")
+        fmt = "csv" if wants_csv(request.headers.get("accept", "")) else "json"
+        path = os.path.join(self.spool, f"{uuid.uuid4().hex}.{fmt}")
+        with self.slots.take():
+            try:
+                done = await self._job(runs.run_to_file, cls, values, fmt, path,
+                                       self.limits.run_cells)
+            except BaseException:
+                _unlink(path)
+                raise
+        return FileResponse(done.path, media_type=done.media_type,
+                            background=BackgroundTask(_unlink, done.path))
+
+    # -- sweeps -----------------------------------------------------------------------------------
+    async def sweep(self, lesson_id: str, request: Request) -> Response:
+        cls = lesson_class(lesson_id)
+        doc = parse_json(await read_body(request, self.limits.body_bytes),
+                         self.limits.json_depth)
+        req = validate(cls, sweep_adapter(cls, self.limits), doc)
+        base = given(req.params) if req.params is not None else {}
+        base = await self._with_recording(cls, base, getattr(req, "recording_csv", None))
+        name, values = req.vary, list(req.values)
+        self._sweep_steps(cls, base, name, values)
+        as_csv = wants_csv(request.headers.get("accept", ""))
+        with self.slots.take():
+            names, rows = await self._sweep_now(cls, base, name, values, req.metrics)
+        if as_csv:
+            return Response(runs.sweep_csv(name, names, rows),
+                            media_type="text/csv; charset=utf-8")
+        out = [[list(r[0]) if isinstance(r[0], tuple | list) else r[0],
+                *map(runs.finite, r[1:])] for r in rows]
+        return JSONResponse({"lesson": cls.id, "vary": name, "params": runs.jsonable(base),
+                             "metrics": names, "rows": out})
+
+    def _sweep_steps(self, cls: type[Lesson], base: dict[str, Any], name: str,
+                     values: list[Any]) -> int:
+        """Total steps of the sweep, refused if it or any one run is above the limits."""
+        steps = [self._steps(cls, {**base, name: v}) for v in values]
+        if max(steps) > self.limits.run_steps:
+            raise _too_many_steps(max(steps), self.limits.run_steps, "one run of this sweep")
+        if sum(steps) > self.limits.sweep_steps:
+            raise _too_many_steps(sum(steps), self.limits.sweep_steps, "this sweep")
+        return sum(steps)
+
+    async def _sweep_now(self, cls: type[Lesson], base: dict[str, Any], name: str,
+                         values: list[Any], metrics: list[str]
+                         ) -> tuple[list[str], list[list[Any]]]:
+        if metrics:
+            known = await self._job(runs.probe_metrics, cls, {**base, name: values[0]})
+            try:
+                runs.check_metrics(metrics, known)
+            except ParamError as err:
+                raise ApiError(422, str(err), parameter=err.name) from None
+        results = await asyncio.gather(*(self._job(jobs.lesson_metrics, cls, {**base, name: v})
+                                         for v in values))
+        table = list(zip(values, results, strict=True))
+        names = list(metrics) or list(table[0][1])
+        return names, runs.sweep_rows(table, names)
+
+    # -- recordings --------------------------------------------------------------------------
+    async def upload(self, request: Request) -> dict[str, Any]:
+        raw = await read_body(request, self.limits.recording_bytes)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ApiError(422, "the recording is not UTF-8 text", parameter="recording") \
+                from None
+        name = _safe_label(request.query_params.get("name", "upload.csv"))
+        ref = await self.register(text, name)
+        out = recording_out(ref)
+        return {**out, "expires_in_s": recordings.UPLOAD_TTL_S}
+
+
+def recording_out(ref: str) -> dict[str, Any]:
+    info = recordings.info(ref)
+    return {"id": info.ref, "description": info.description, "duration_s": info.duration_s,
+            "samples": info.samples, "rate_hz": info.rate_hz}
+
+
+def _safe_label(name: str) -> str:
+    """A client's file name, only to label its own error messages: short and plain."""
+    keep = "".join(c if c.isalnum() or c in "._- " else "_" for c in name[-60:])
+    return keep.strip() or "upload.csv"
+
+
+def _unlink(path: str) -> None:
+    with suppress(FileNotFoundError):
+        os.unlink(path)
