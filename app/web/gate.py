@@ -1,0 +1,135 @@
+"""The gate in front of viser's HTTP and websocket server: origin checks, CBF Lab's own page
+additions, a health probe.
+
+viser 1.1.1 serves its page and its websocket on one port through
+``websockets.asyncio.server.serve(..., process_request=...)`` and offers no public hook to see
+a request before it is served. CBF Lab needs one:
+
+* a websocket handshake whose ``Origin`` the policy refuses is answered 403 before viser sees
+  it, so no session is ever built for another site's page (cross-site websocket hijacking);
+* the page (``/`` and ``/index.html``) is viser's own, with CBF Lab's stylesheet and script
+  (``app/web/static``) linked in its head; those files are served under ``/cbf-lab/`` from a
+  fixed table, never from a path the URL names;
+* ``/cbf-lab/health`` answers 200, for a supervisor or a proxy to probe a worker.
+
+The workaround: while a ``ViserServer`` is constructed (its server thread calls ``serve`` before
+the constructor returns), ``websockets.asyncio.server.serve`` is replaced by a wrapper that puts
+the gate in front of viser's ``process_request``. viser is pinned to one version in
+``pyproject.toml``; ``tests/test_gate.py`` fails if the wrapper stops taking effect.
+"""
+
+from __future__ import annotations
+
+import gzip
+import http
+import importlib.resources
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import viser
+import websockets.asyncio.server as ws_server
+from websockets.datastructures import Headers
+from websockets.http11 import Request, Response
+
+from .origins import OriginPolicy
+
+PREFIX = "/cbf-lab/"
+STATIC = {"app.js": "application/javascript; charset=utf-8",
+          "app.css": "text/css; charset=utf-8"}
+HEAD_LINKS = (f'<link rel="stylesheet" href="{PREFIX}app.css">'
+              f'<script src="{PREFIX}app.js" defer></script>')
+# The page may be framed only by itself (clickjacking); nothing else is restricted, since
+# viser's own page relies on inline scripts.
+PAGE_HEADERS = {"Content-Security-Policy": "frame-ancestors 'self'",
+                "X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer"}
+ProcessRequest = Callable[[Any, Request], Response | None]
+
+_install_lock = threading.Lock()
+
+
+def _viser_index() -> bytes:
+    return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+
+
+def _static(name: str) -> bytes:
+    return (importlib.resources.files("app.web") / "static" / name).read_bytes()
+
+
+@dataclass
+class Gate:
+    """The policy and page of one server; ``policy`` may be widened once the port is known."""
+
+    policy: OriginPolicy
+    refused: int = 0  # handshakes turned away (tests, diagnostics)
+    _files: dict[str, tuple[bytes, bytes]] = field(default_factory=dict)
+
+    def _file(self, name: str) -> tuple[bytes, bytes]:
+        """(plain, gzipped) content of a page file, built once."""
+        if name not in self._files:
+            if name == "index.html":
+                page = _viser_index()
+                page = page.replace(b"</head>", HEAD_LINKS.encode() + b"</head>", 1)
+            else:
+                page = _static(name)
+            self._files[name] = (page, gzip.compress(page, 6))
+        return self._files[name]
+
+    def _respond(self, request: Request, name: str, media: str) -> Response:
+        plain, zipped = self._file(name)
+        use_gzip = "gzip" in request.headers.get("Accept-Encoding", "")
+        body = zipped if use_gzip else plain
+        headers = Headers({"Content-Type": media, "Content-Length": str(len(body)),
+                           "Content-Encoding": "gzip" if use_gzip else "identity",
+                           "Cache-Control": "no-cache", **PAGE_HEADERS})
+        return Response(http.HTTPStatus.OK, "OK", headers, body)
+
+    def process(self, viser_process: ProcessRequest | None, connection: Any,
+                request: Request) -> Response | None:
+        """Ours first; everything else as viser would serve it."""
+        path = request.path.partition("?")[0]
+        if request.headers.get("Upgrade", "").lower() == "websocket":
+            if not self.policy.allows(request.headers.get("Origin"),
+                                      request.headers.get("Host")):
+                self.refused += 1
+                return _plain(http.HTTPStatus.FORBIDDEN, "origin not allowed\n")
+            return None  # the handshake goes on to viser
+        if path in ("/", "/index.html"):
+            return self._respond(request, "index.html", "text/html; charset=utf-8")
+        if path == PREFIX + "health":
+            return _plain(http.HTTPStatus.OK, "ok\n")
+        if path.startswith(PREFIX):
+            name = path[len(PREFIX):]
+            if name not in STATIC:
+                return _plain(http.HTTPStatus.NOT_FOUND, "not found\n")
+            return self._respond(request, name, STATIC[name])
+        return viser_process(connection, request) if viser_process is not None else None
+
+
+def _plain(status: http.HTTPStatus, text: str) -> Response:
+    body = text.encode()
+    return Response(status, status.phrase, Headers({"Content-Type": "text/plain",
+                                                    "Content-Length": str(len(body))}), body)
+
+
+@contextmanager
+def installed(gate: Gate) -> Iterator[None]:
+    """Servers started inside this block serve through ``gate`` (see the module docstring)."""
+    with _install_lock:
+        original = ws_server.serve
+
+        def serve(handler: Any, *args: Any, process_request: ProcessRequest | None = None,
+                  **kwargs: Any) -> Any:
+            def process(connection: Any, request: Request) -> Response | None:
+                return gate.process(process_request, connection, request)
+
+            return original(handler, *args, process_request=process, **kwargs)
+
+        ws_server.serve = serve  # type: ignore[assignment]
+        try:
+            yield
+        finally:
+            ws_server.serve = original  # type: ignore[assignment]

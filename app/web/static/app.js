@@ -1,0 +1,136 @@
+/* CBF Lab's page script, linked into viser's page by app/web/gate.py.
+ *
+ * It talks to the tab's session through one hidden text input labelled "cbf-bridge": each
+ * message is a small JSON object written into it as a user would type it, which viser sends
+ * to the server like any other edit. The server treats every message as untrusted input.
+ * Server -> page: the session writes attributes on a hidden ".cbf-state" element.
+ *
+ *   boot    {query, width, height}   once, when the bridge appears: ?lesson=...&gamma=...
+ *   ready   {open}                   the lesson text of open #N has rendered: start playing
+ *   key     {key}                    space / reset / step / back, outside text fields
+ *
+ * It also names sliders and number boxes for screen readers ("γ [1/s] = 5"), keeps the
+ * address bar on the open lesson (?lesson=ID&...), and hides the index box of logarithmic
+ * sliders (whose number box above shows the real value).
+ */
+(() => {
+  "use strict";
+  const BRIDGE = "cbf-bridge";
+  let bridge = null;
+  let count = 0;
+  let booted = false;
+  let readyFor = null;
+
+  const rowOf = (label) => label.closest(".mantine-Flex-root");
+  const labelText = (label) => label.textContent.replace(/\s+/g, " ").trim();
+
+  function findBridge() {
+    for (const label of document.querySelectorAll("label")) {
+      if (labelText(label) !== BRIDGE) continue;
+      const row = rowOf(label);
+      const input = row && row.querySelector("input");
+      if (!input) continue;
+      (row.parentElement || row).style.display = "none";
+      return input;
+    }
+    return null;
+  }
+
+  function send(kind, fields) {
+    if (!bridge || !document.contains(bridge)) bridge = findBridge();
+    if (!bridge) return false;
+    const text = JSON.stringify(Object.assign({ n: ++count, kind }, fields));
+    const setter = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, "value").set;
+    setter.call(bridge, text);
+    bridge.dispatchEvent(new Event("input", { bubbles: true }));
+    return true;
+  }
+
+  function boot() {
+    if (booted) return;
+    if (send("boot", { query: location.search.slice(1, 2001), width: innerWidth,
+                       height: innerHeight })) booted = true;
+  }
+
+  function state() { return document.querySelector(".cbf-state"); }
+
+  function followState() {
+    const el = state();
+    if (!el) return;
+    const query = el.getAttribute("data-query");
+    if (query !== null && /^[\w=&.,%+:-]*$/.test(query)) {
+      const want = query ? "?" + query : location.pathname;
+      if (location.search !== (query ? "?" + query : "")) history.replaceState(null, "", want);
+    }
+    const open = el.getAttribute("data-open");
+    const text = document.querySelector(".cbf-text");
+    if (open && open !== readyFor && text && text.getAttribute("data-open") === open) {
+      readyFor = open;
+      // two frames: the text has been laid out and painted before the run starts
+      requestAnimationFrame(() => requestAnimationFrame(() => send("ready", { open })));
+    }
+    hideIndexBoxes(el.getAttribute("data-log-sliders"));
+  }
+
+  function hideIndexBoxes(json) {
+    if (!json) return;
+    let names;
+    try { names = JSON.parse(json); } catch (e) { return; }
+    if (!Array.isArray(names)) return;
+    for (const label of document.querySelectorAll("label")) {
+      if (!names.includes(labelText(label))) continue;
+      const row = rowOf(label);
+      const box = row && row.querySelector("[role=slider]") &&
+        row.querySelector(".mantine-NumberInput-root");
+      if (box) box.style.display = "none";
+    }
+  }
+
+  function nameControls() {
+    for (const label of document.querySelectorAll("label")) {
+      const row = rowOf(label);
+      if (!row) continue;
+      const name = labelText(label);
+      const number = row.querySelector("input:not([type=hidden])");
+      for (const thumb of row.querySelectorAll("[role=slider]")) {
+        const shown = number && number.value !== "" ? number.value
+          : thumb.getAttribute("aria-valuenow");
+        thumb.setAttribute("aria-label", name);
+        thumb.setAttribute("aria-valuetext", `${name} = ${shown}`);
+      }
+      if (number && !number.getAttribute("aria-label")) number.setAttribute("aria-label", name);
+    }
+  }
+
+  const KEYS = { " ": "space", r: "reset", R: "reset", ArrowRight: "step", ArrowLeft: "back" };
+
+  function onKey(event) {
+    const key = KEYS[event.key];
+    if (!key || event.ctrlKey || event.metaKey || event.altKey) return;
+    const t = event.target;
+    if (t && (t.closest("input, textarea, select, [contenteditable], [role=slider], " +
+                         "[role=combobox], [role=listbox], [role=option], button") !== null)) {
+      return;
+    }
+    if (send("key", { key })) event.preventDefault();
+  }
+
+  let pending = false;
+  function onChange() {
+    if (pending) return;
+    pending = true;
+    requestAnimationFrame(() => {
+      pending = false;
+      if (!booted) boot();
+      followState();
+      nameControls();
+    });
+  }
+
+  new MutationObserver(onChange).observe(document.documentElement,
+    { childList: true, subtree: true, attributes: true,
+      attributeFilter: ["data-open", "data-query", "aria-valuenow", "value"] });
+  document.addEventListener("keydown", onKey);
+  document.addEventListener("input", onChange, true);
+  onChange();
+})();

@@ -1,0 +1,1 @@
+"""Benchmarks and the headless protocol client they share with the tests."""
