@@ -16,6 +16,7 @@ from lessons.recording import RecordingError, load_recording
 
 from . import jobs
 from .runs import run_csv, run_json_file, run_lesson, show_value, sweep_csv, sweep_table
+from .web.origins import OriginError, OriginPolicy
 
 EXIT_BAD_INPUT = 2
 
@@ -29,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--port", type=int, default=8080, help="UI port (default 8080)")
     s.add_argument("--api-port", type=int, default=8000,
                    help="REST API port, docs at /docs (default 8000; 0 picks a free one)")
+    s.add_argument("--allowed-origin", action="append", default=[], metavar="URL",
+                   help="also accept browser pages from this origin, e.g. the address of a "
+                        "proxy in front (https://lab.example.org); repeatable")
     s = sub.add_parser("lessons", help="list lessons and their parameters")
     s.add_argument("--json", action="store_true", help="machine-readable output")
     s = sub.add_parser("run", help="run a lesson headless; CSV to stdout by default")
@@ -57,7 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if command == "serve":
             return _serve(getattr(args, "host", "127.0.0.1"), getattr(args, "port", 8080),
-                          getattr(args, "api_port", 8000))
+                          getattr(args, "api_port", 8000), getattr(args, "allowed_origin", []))
         if command == "lessons":
             return _lessons(args.json)
         if command == "run":
@@ -72,23 +76,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyError as err:
         print(f"cbf-lab: {err.args[0]}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except OSError as err:
+    except (OSError, OriginError) as err:
         print(f"cbf-lab: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 1
 
 
-def _serve(host: str, port: int, api_port: int) -> int:
-    """The API first, in a background thread, so it answers while the UI blocks this one."""
+def _serve(host: str, port: int, api_port: int, allowed: Sequence[str] = ()) -> int:
+    """The API first, in a background thread, so it answers while the UI blocks this one.
+    Pages of the UI's and the API's own addresses, and of ``allowed`` origins, may drive
+    either (see ``app.web.origins``)."""
     from .api import start_api
 
-    api = start_api(host, api_port)
+    origins = OriginPolicy.for_ports(host, [port], allowed)
+    api = start_api(host, api_port, origins=origins)
     api_url = f"http://{_link_host(host)}:{api.port}"
     print(f"UI: http://{host}:{port}  API: {api_url}/docs", flush=True)
     try:
         from .ui.server import serve  # viser is only imported when the UI is wanted
 
-        serve(host, port, api_url=api_url)
+        serve(host, port, api_url=api_url, origins=origins.with_ports(host, [api.port]))
     finally:
         api.stop()
     return 0

@@ -444,7 +444,7 @@ def test_serve_starts_the_api_beside_the_ui(monkeypatch, capsys):
     """``cbf-lab serve`` prints both URLs and the API answers while the UI call blocks."""
     seen: dict[str, Any] = {}
 
-    def fake_serve(host: str, port: int, api_url: str | None = None) -> None:
+    def fake_serve(host: str, port: int, api_url: str | None = None, **_: Any) -> None:
         line = capsys.readouterr().out
         url = re.search(r"API: (http://\S+)/docs", line).group(1)
         seen.update(host=host, port=port, line=line,

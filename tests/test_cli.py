@@ -83,3 +83,27 @@ def test_sweep_matches_individual_runs(capsys, tmp_path):
 def test_python_m_app_help():
     r = cli("--help")
     assert r.returncode == 0 and "serve" in r.stdout
+
+
+def test_a_users_own_recording_file_is_read_on_the_command_line(tmp_path, capsys):
+    """The command line reads the user's file on the user's behalf; the lesson gets it by
+    reference, as from every other face. A bad file names its own line."""
+    good = tmp_path / "walk.csv"
+    good.write_text("t,x,y,z\n" + "\n".join(f"{i / 100:.2f},2,0,0.4" for i in range(300)))
+    assert main(["run", "human-replay", "--set", f"recording={good}", "--out",
+                 str(tmp_path / "run.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "(748 rows)" in err  # the whole 2.99 s recording at 4 ms steps
+    header = (tmp_path / "run.csv").read_text().splitlines()[:30]
+    assert any(line.startswith("# recording = upload-") for line in header)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x,y,z\n0,1,2,3\n0,1,2,3\n")
+    assert main(["run", "human-replay", "--set", f"recording={bad}"]) == 2
+    assert f"{bad}, line 3: t = 0 s is not after" in capsys.readouterr().err
+    assert main(["run", "human-replay", "--set", f"recording={tmp_path / 'none.csv'}"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_serve_takes_allowed_origins_and_refuses_bad_ones(capsys):
+    assert main(["serve", "--allowed-origin", "ftp://x", "--port", "0"]) == 2
+    assert "an origin is http(s)://host[:port]" in capsys.readouterr().err

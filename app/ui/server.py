@@ -20,6 +20,8 @@ import viser
 from lessons.core.lesson import Lesson
 
 from .. import jobs
+from ..web import gate
+from ..web.origins import OriginPolicy
 from .session import Session
 from .style import apply_theme
 
@@ -95,6 +97,12 @@ class SessionRegistry:
 
 _REGISTRIES: weakref.WeakKeyDictionary[viser.ViserServer, SessionRegistry] = (
     weakref.WeakKeyDictionary())
+_GATES: weakref.WeakKeyDictionary[viser.ViserServer, gate.Gate] = weakref.WeakKeyDictionary()
+
+
+def gate_of(server: viser.ViserServer) -> gate.Gate:
+    """The gate (origin policy, refusals) of a server made by ``build_server``."""
+    return _GATES[server]
 
 
 def sessions_of(server: viser.ViserServer) -> SessionRegistry:
@@ -105,11 +113,17 @@ def sessions_of(server: viser.ViserServer) -> SessionRegistry:
 def build_server(host: str = "127.0.0.1", port: int = 8080, *,
                  registry: Mapping[str, type[Lesson]] | None = None,
                  lesson_id: str | None = None, verbose: bool = False,
-                 api_url: str | None = None) -> viser.ViserServer:
+                 api_url: str | None = None,
+                 origins: OriginPolicy | None = None) -> viser.ViserServer:
     """Start the viser server (port 0: any free port, read it with ``server.get_port()``).
     ``registry`` and ``lesson_id`` override the lessons offered and the first one opened;
-    ``api_url`` (the REST API's base URL) adds a link to its docs to every tab."""
-    server = viser.ViserServer(host=host, port=port, label="CBF Lab", verbose=verbose)
+    ``api_url`` (the REST API's base URL) adds a link to its docs to every tab; ``origins``
+    are the pages allowed besides the server's own addresses (see ``app.web.gate``)."""
+    front = gate.Gate(origins or OriginPolicy(frozenset()))
+    with gate.installed(front):
+        server = viser.ViserServer(host=host, port=port, label="CBF Lab", verbose=verbose)
+    front.policy = front.policy.with_ports(host, [server.get_port()])
+    _GATES[server] = front
     apply_theme(server.gui)
     sessions = SessionRegistry(registry, lesson_id, api_url)
     _REGISTRIES[server] = sessions
@@ -130,10 +144,11 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def serve(host: str = "127.0.0.1", port: int = 8080, api_url: str | None = None) -> None:
+def serve(host: str = "127.0.0.1", port: int = 8080, api_url: str | None = None,
+          origins: OriginPolicy | None = None) -> None:
     """Run CBF Lab until Ctrl-C."""
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    server = build_server(host, port, api_url=api_url)
+    server = build_server(host, port, api_url=api_url, origins=origins)
     signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it as cleanly as Ctrl-C
     actual = server.get_port()
     busy = f"  (port {port} was busy)" if port and actual != port else ""
