@@ -1,0 +1,91 @@
+"""The installed product, not the checkout: build the wheel, install it in a fresh virtual
+environment, and from a folder that is not the repository run every lesson briefly, the
+figures command and ``serve``. Catches assets looked up beside the source tree, package data
+left out of the wheel, and anything an editable install hides.
+
+Slow (a fresh environment installs every dependency, from pip's cache when it is warm), so it
+builds once per test session.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from lessons import REGISTRY
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.wheel
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    """The ``bin`` folder of a fresh venv with only the built wheel (and its dependencies)."""
+    work = tmp_path_factory.mktemp("wheel")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", str(ROOT), "-w",
+                    str(work)], check=True, capture_output=True, timeout=300)
+    wheel = next(work.glob("cbf_lab-*.whl"))
+    venv = work / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
+    subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)],
+                   check=True, capture_output=True, timeout=900)
+    return venv / "bin"
+
+
+def _env(tmp: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    return {**env, "CBF_LAB_CACHE": str(tmp / "cache")}
+
+
+def test_the_wheel_carries_the_assets_and_the_page_files(installed):
+    out = subprocess.run([str(installed / "python"), "-c",
+                          "import lessons, app.web, pathlib; "
+                          "print(pathlib.Path(lessons.__file__).parent)"],
+                         capture_output=True, text=True, check=True, cwd="/")
+    pkg = Path(out.stdout.strip())
+    assert ROOT not in pkg.parents, "the test imported the checkout, not the wheel"
+    for rel in ("assets/puma560/puma560.urdf", "assets/recordings/box_carry.csv"):
+        assert (pkg / rel).is_file(), rel
+    assert (pkg.parent / "app" / "web" / "static" / "app.js").is_file()
+
+
+@pytest.mark.parametrize("lesson_id", list(REGISTRY))
+def test_every_lesson_runs_from_any_folder(installed, tmp_path, lesson_id):
+    out = tmp_path / "run.csv"
+    r = subprocess.run([str(installed / "cbf-lab"), "run", lesson_id, "--set", "duration=0.05",
+                        "--out", str(out)], capture_output=True, text=True, cwd=tmp_path,
+                       env=_env(tmp_path), timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert out.read_text().count("\n") > 10
+
+
+def test_figures_and_serve_work_from_the_wheel(installed, tmp_path):
+    r = subprocess.run([str(installed / "cbf-lab"), "figures", "--out", str(tmp_path / "f")],
+                       capture_output=True, text=True, cwd=tmp_path, env=_env(tmp_path),
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "f" / "index.html").is_file()
+    proc = subprocess.Popen([str(installed / "cbf-lab"), "serve", "--port", "0", "--api-port",
+                             "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=tmp_path, env=_env(tmp_path))
+    try:
+        ui = api = None
+        deadline = time.monotonic() + 60
+        while (ui is None or api is None) and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            api = api or (m := re.search(r"API: (http://\S+)/docs", line)) and m.group(1)
+            ui = ui or (m := re.search(r"CBF Lab running at (http://\S+)", line)) and m.group(1)
+        assert ui and api, "serve did not print its addresses"
+        assert "cbf-lab/app.js" in httpx.get(ui, timeout=10).text
+        assert httpx.get(f"{api}/api/health", timeout=10).json()["status"] == "ok"
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(20) == 0
