@@ -10,13 +10,15 @@ A job names its lesson by a ``LessonRef`` (module and class name), which a spawn
 import again. A class that cannot be found that way (defined in ``__main__`` or in a function,
 as tests do) runs on a thread of this process instead, so every lesson works, only slower.
 
-Workers exit when the process that started them dies, even by SIGKILL, and are replaced after
+Workers run at a lower priority than the process that serves pages, exit when that process
+dies, even by SIGKILL, and are replaced after
 ``MAX_TASKS_PER_WORKER`` jobs so that no worker's memory grows without bound. A worker that
 crashes breaks the pool; the next job starts a new one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import logging
 import multiprocessing
@@ -75,8 +77,15 @@ def lesson_comparison(ref: LessonRef, values: Mapping[str, Any]) -> list[Compari
     return ref.load()(**values).comparison()
 
 
-def _exit_with_parent(parent_pid: int) -> None:
-    """Worker initializer: exit as soon as the parent is gone instead of lingering."""
+WORKER_NICENESS = 5  # background work yields the CPU to the event loops that serve pages
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Worker initializer: lower priority than the serving process (on a 2-core machine two
+    busy workers would otherwise delay every page and API answer), and exit as soon as the
+    parent is gone instead of lingering."""
+    with contextlib.suppress(OSError):
+        os.nice(WORKER_NICENESS)
 
     def watch() -> None:
         while os.getppid() == parent_pid:
@@ -110,7 +119,7 @@ class JobRunner:
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(
                     self.workers, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_exit_with_parent, initargs=(os.getpid(),),
+                    initializer=_worker_init, initargs=(os.getpid(),),
                     max_tasks_per_child=MAX_TASKS_PER_WORKER)
             return self._pool
 

@@ -42,6 +42,12 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def health_during_runs(url: str) -> list[float]:
     body = {"params": {"duration": 20.0}}
     runs = [threading.Thread(target=lambda: httpx.post(
@@ -50,11 +56,12 @@ def health_during_runs(url: str) -> list[float]:
         t.start()
     time.sleep(0.3)
     latencies = []
-    while any(t.is_alive() for t in runs):
-        t0 = time.perf_counter()
-        httpx.get(f"{url}/api/health", timeout=10)
-        latencies.append(1000 * (time.perf_counter() - t0))
-        time.sleep(0.02)
+    with httpx.Client(timeout=10) as client:
+        while any(t.is_alive() for t in runs):
+            t0 = time.perf_counter()
+            client.get(f"{url}/api/health")
+            latencies.append(1000 * (time.perf_counter() - t0))
+            time.sleep(0.02)
     return latencies
 
 
@@ -77,11 +84,14 @@ def main() -> None:
     try:
         httpx.post(f"{url}/api/lessons/phase-plane/runs", json={"params": {"duration": 0.1}},
                    timeout=120)  # workers started
+        cpu0, t0 = cpu_s(proc.pid), time.perf_counter()
         lat = sorted(health_during_runs(url))
+        busy = (cpu_s(proc.pid) - cpu0) / (time.perf_counter() - t0)
         p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))]
         print(f"/api/health during two runs: {len(lat)} polls, median "
               f"{statistics.median(lat):.1f} ms, p99 {p99:.1f} ms, max {lat[-1]:.1f} ms "
-              f"(target p99 <= 50 ms)")
+              f"(target p99 <= 50 ms); the server process itself used {100 * busy:.0f}% of "
+              f"a core meanwhile, os.getloadavg() = {os.getloadavg()[0]:.1f}")
         before = rss_mib(proc.pid)
         t0 = time.perf_counter()
         size = large_runs(url, args.runs, args.seconds)
