@@ -30,6 +30,7 @@ from app.ui.render import ROOT, SceneRenderer
 from app.ui.server import SessionRegistry, build_server, sessions_of, stop_server
 from app.ui.session import Session
 from app.ui.tally import StatusTally
+from lessons import recordings
 from lessons.core.barriers import Row
 from lessons.core.lesson import Comparison, Plot
 from lessons.core.records import History
@@ -638,7 +639,7 @@ def test_seek_backward_then_forward_gives_the_same_state(make_session):
 
 
 # -- files -----------------------------------------------------------------------------------------
-RECORDING = Path(__file__).resolve().parents[1] / "assets/recordings/box_carry.csv"
+RECORDING = recordings.shipped_path("box_carry.csv")
 
 
 def test_malformed_upload_is_refused_and_the_run_keeps_its_recording(make_session):
@@ -648,10 +649,10 @@ def test_malformed_upload_is_refused_and_the_run_keeps_its_recording(make_sessio
     k = s.lesson.k
     button = s.panels.uploads["recording"]
     _browser_edit(button, UploadedFile("bad.csv", b"t,x,y\n0,0,0\n0.01,0,0\n"))
-    assert s.lesson.p["recording"] == ""
+    assert s.lesson.p["recording"] == "box_carry.csv"
     title, message = s.notifications[-1]
-    assert "bad.csv" in title and "bad.csv" in message and "z" in message
-    assert str(s.uploads.directory) not in message  # the user's name, not our temp path
+    assert "bad.csv" in title and message.startswith("bad.csv, line 1: header lacks")
+    assert "/" not in message  # the user's file name, nothing of the server's
     assert not s.failed and s.playing
     run_frames(s, 3)
     assert s.lesson.k > k  # the old run goes on
@@ -660,12 +661,11 @@ def test_malformed_upload_is_refused_and_the_run_keeps_its_recording(make_sessio
     assert "limited" in s.notifications[-1][1]
     s.uploads.limit = 20 * 2**20
     assert s.upload("recording", "my walk.csv", RECORDING.read_bytes())
-    path = Path(s.lesson.p["recording"])
-    assert path.name.endswith("my_walk.csv") and path.parent == s.uploads.directory
-    assert s.lesson.k == 0  # restarted with the new recording
-    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]  # old uploads gone
+    ref = s.lesson.p["recording"]
+    assert ref.startswith("upload-") and s.lesson.k == 0  # restarted with the new recording
+    assert s.panels.controls["recording"].handle.value == ref
+    assert ref in s.panels.controls["recording"].handle.options
     s.close()
-    assert not path.parent.exists()
 
 
 def test_downloads_are_the_cli_files_of_the_current_run(make_session):

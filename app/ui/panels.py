@@ -141,7 +141,7 @@ class LessonPanels:
                       shell.new_home(shell.text_tab), shell.new_home(shell.qp_tab),
                       shell.new_home(shell.plot_tab)]
         timeline, controls, text, qp, plots = self.homes
-        duration, dt = float(lesson.p["duration"]), float(lesson.p["dt"])
+        duration, dt = float(lesson.duration), float(lesson.p["dt"])
         with timeline:
             self.timeline = Timeline(gui, duration, dt, actions.on_seek)
         self.controls: dict[str, Control] = {}

@@ -235,8 +235,8 @@ class Session(SessionTools):
                 self.playing = True  # a new start point: show its run at once
                 self.seeker.cancel()
             self._show_params(changes)
-            if {"duration", "dt"} & set(changes) and self.panels is not None:
-                self.panels.set_duration(float(self.lesson.p["duration"]),
+            if restarted and self.panels is not None:  # the run's length may have changed
+                self.panels.set_duration(float(self.lesson.duration),
                                          float(self.lesson.p["dt"]))
             if set(changes) - {self.lesson.compare_param}:
                 self._request_comparison()
@@ -401,7 +401,7 @@ class Session(SessionTools):
             panels.compare_plot.update(self.comparison if self.compare_on else None, L.history,
                                        self._compare_colors, float(L.p[L.compare_param]))
         seeking = self.seeker.target
-        self.shell.time.content = time_html(L.t, float(L.p["duration"]), self.playing,
+        self.shell.time.content = time_html(L.t, float(L.duration), self.playing,
                                             self.lagging, seeking)
         if seeking is None:
             panels.timeline.follow(L.t)
