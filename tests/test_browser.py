@@ -19,8 +19,9 @@ import numpy as np
 import pytest
 
 import lessons
-from app.ui.render import ROOT
+from app.ui.scene.renderer import ROOT
 from app.ui.server import build_server, sessions_of, stop_server
+from app.ui.widgets.page import dom_id
 from lessons.energy_cbf import EnergyCBF
 
 pytestmark = pytest.mark.browser
@@ -178,7 +179,7 @@ def test_disk_2d_gamma_slider_changes_the_run_and_its_plot(app):
     assert session.lesson.p["gamma"] == gamma_after and gamma_after > gamma_before
     assert after != before, "the barrier plot did not change with γ"
     _save(page, "browser-disk-2d.png")
-    assert not session.errors
+    assert not session.notifier.errors
 
 
 def test_phase_plane_text_is_typeset_as_mathml(app):
@@ -191,10 +192,29 @@ def test_phase_plane_text_is_typeset_as_mathml(app):
     assert page.title() == "CBF Lab"
 
 
+_BOX_VISIBLE = """id => {
+    const box = document.getElementById(id)?.nextElementSibling?.querySelector('input');
+    return box ? box.checkVisibility() : null;
+}"""
+
+
+def test_log_slider_hides_only_its_index_box(app):
+    """The one viser workaround (``widgets/page.py``): viser shows a number box beside every
+    slider; beside a logarithmic slider it would show a ladder index, so it is hidden there
+    and kept for linear sliders. Fails when viser changes how it renders a slider."""
+    page, session = app
+    controls = session.panels.controls
+    log_slider, linear_slider = controls["gamma"].slider, controls["p_min"].handle
+    for slider in (log_slider, linear_slider):
+        page.locator(f'[id="{dom_id(slider)}"] [role=slider]').wait_for(state="attached")
+    assert page.evaluate(_BOX_VISIBLE, dom_id(linear_slider)) is True
+    assert page.evaluate(_BOX_VISIBLE, dom_id(log_slider)) is False
+
+
 def test_puma_wrist_robot_renders_and_the_obstacle_drags_in_3d(open_app):
     page, session = open_app("puma-wrist")
-    robot = session.renderer._robots.get(f"{ROOT}/puma")
-    assert robot is not None and len(robot.view._meshes) > 10  # links as viser meshes
+    robot = session.view.renderer._robots.get(f"{ROOT}/puma")
+    assert robot is not None and len(robot.meshes) > 10  # links as viser meshes
     with session.lock:
         session.set_speed(4.0)
     _wait(lambda: session.lesson.done, what="the first run to finish")
@@ -225,13 +245,13 @@ def test_puma_wrist_robot_renders_and_the_obstacle_drags_in_3d(open_app):
     assert session.lesson.metrics()["h_min"] != pytest.approx(h_min, rel=1e-3)
     time.sleep(0.4)
     _save(page, "browser-puma-wrist.png")
-    assert not session.errors
+    assert not session.notifier.errors
 
 
 def test_energy_cbf_ghosts_and_the_sweep_from_the_page(open_app, monkeypatch):
     monkeypatch.setattr(EnergyCBF, "sweep_values", (2.0, 20.0, 1000.0))
     page, session = open_app("energy-cbf")
-    robots = session.renderer._robots
+    robots = session.view.renderer._robots
     assert len(robots) == 3 and sum(r.tint is not None for r in robots.values()) == 2
     panel = session.panels.sweep
     page.locator(f'[id="{_uuid(panel.button)}"]').scroll_into_view_if_needed()
@@ -245,28 +265,28 @@ def test_energy_cbf_ghosts_and_the_sweep_from_the_page(open_app, monkeypatch):
                                                                    timeout=10_000)
     with session.lock:  # a moment of the run where the ghosts have parted
         session.seek(1.6)
-    _wait(lambda: not session.seeker.active, what="the seek")
+    _wait(lambda: not session.playback.seeker.active, what="the seek")
     with session.lock:
-        session.playing = False
+        session.playback.pause()
     _show(page, "smallest h_min")
-    if session.comparison is not None:  # Figure 8: h for several γ, beside the live run
+    if session.jobs.comparison is not None:  # Figure 8: h for several γ, beside the live run
         _show(page, "h for several")
     time.sleep(0.8)
     _save(page, "ui-energy-cbf.png")
-    assert not session.errors
+    assert not session.notifier.errors
 
 
 def test_human_replay_renders_the_cobot_and_the_timeline_seeks(open_app):
     page, session = open_app("human-replay")
     session.panels.compare.value = False  # its comparison is 90 s of simulation
-    cobot = session.renderer._robots.get(f"{ROOT}/cobot")
-    assert cobot is not None and len(cobot.view._meshes) >= 6  # the UR5's own meshes
+    cobot = session.view.renderer._robots.get(f"{ROOT}/cobot")
+    assert cobot is not None and len(cobot.meshes) >= 6  # the UR5's own meshes
     _wait(lambda: session.lesson.t > 1.0, timeout=30, what="the replay to get going")
     with session.lock:  # a still scene: software WebGL redraws the cobot at ~4 frames/s
-        session.playing = False
+        session.playback.pause()
         session.seek(10.0)  # the moment the person reaches into the robot's path
-    _wait(lambda: not session.seeker.active, what="the seek to 10 s")
-    assert session.lesson.t == pytest.approx(10.0, abs=0.01) and not session.playing
+    _wait(lambda: not session.playback.seeker.active, what="the seek to 10 s")
+    assert session.lesson.t == pytest.approx(10.0, abs=0.01) and not session.playback.playing
     assert page.locator(".uplot").count() >= 4  # three live plots and the (ḋ, d) plane
     _show(page, "safe set")
     _save(page, "ui-human-replay.png")
@@ -276,4 +296,4 @@ def test_human_replay_renders_the_cobot_and_the_timeline_seeks(open_app):
     slider.press("Home")  # scrub back to the start: the run restarts and replays to 0
     _wait(lambda: session.lesson.history is not before, what="the seek back to 0")
     assert session.lesson.t < t_before
-    assert not session.errors
+    assert not session.notifier.errors

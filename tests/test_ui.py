@@ -19,17 +19,18 @@ from viser import UploadedFile
 from viser.transforms import SO3
 
 import lessons
-from app.ui import geometry as geo
-from app.ui.compare_plot import trail_colors
-from app.ui.comparison import ComparisonWorker
-from app.ui.controls import LogControl, log_ladder
-from app.ui.math import latex_to_mathml, markdown_with_math, split_display
-from app.ui.plots import MAX_PLOT_POINTS, css, plot_arrays
-from app.ui.readouts import critical_rows, equation_html, extra_html, num, status_html
-from app.ui.render import ROOT, SceneRenderer
+from app.ui.jobs.comparison_runs import ComparisonWorker
+from app.ui.scene import geometry as geo
+from app.ui.scene.renderer import ROOT, SceneRenderer
 from app.ui.server import SessionRegistry, build_server, sessions_of, stop_server
 from app.ui.session import Session
 from app.ui.tally import StatusTally
+from app.ui.widgets.charts import css
+from app.ui.widgets.comparison_plot import trail_colors
+from app.ui.widgets.controls import LogControl, log_ladder
+from app.ui.widgets.live_plots import MAX_PLOT_POINTS, plot_arrays
+from app.ui.widgets.mathml import latex_to_mathml, markdown_with_math, split_display
+from app.ui.widgets.readouts import critical_rows, equation_html, extra_html, num, status_html
 from lessons.core.barriers import Row
 from lessons.core.lesson import Comparison, Plot
 from lessons.core.records import History
@@ -186,7 +187,7 @@ def test_malformed_vector_text_is_refused_after_the_pause(make_session):
 
 def test_drag_writes_clamped_parameter_and_gizmo_follows_reset(make_session):
     s = make_session("disk-2d")
-    drags = s.renderer.drags
+    drags = s.view.renderer.drags
     assert {"obstacle", "target", "start"} <= set(drags.controls)
     event = SimpleNamespace(target=SimpleNamespace(position=np.array([9.0, 1.5, 0.0])))
     drags._callback("obstacle", "obstacle")(event)
@@ -199,7 +200,7 @@ def test_drag_writes_clamped_parameter_and_gizmo_follows_reset(make_session):
 
 def test_tuple_drag_sets_one_parameter_per_axis(make_session):
     s = make_session("phase-plane")
-    s._on_drag("start", ("p0", "v0"), np.array([0.25, -7.0, 0.0]))
+    s.view.renderer.drags.on_drag("start", ("p0", "v0"), np.array([0.25, -7.0, 0.0]))
     assert (s.lesson.p["p0"], s.lesson.p["v0"]) == (0.25, -5.0)
     assert s.lesson.k == 0
 
@@ -208,29 +209,29 @@ def test_tuple_drag_sets_one_parameter_per_axis(make_session):
 def test_transport_play_pause_step_reset_and_end_of_run(make_session):
     s = make_session("phase-plane")
     s.play_pause()
-    assert not s.playing
+    assert not s.playback.playing
     k = s.lesson.k
     run_frames(s, 3)
     assert s.lesson.k == k  # paused
     s.step_once()
     assert s.lesson.k == k + 10  # 10 ms of 1 ms steps
     s.reset()
-    assert s.lesson.k == 0 and not s.playing  # a paused run stays paused
+    assert s.lesson.k == 0 and not s.playback.playing  # a paused run stays paused
     s.apply({"duration": 0.05})
-    s.playing = True
+    s.playback.playing = True
     run_frames(s, 30)
-    assert s.lesson.done and not s.playing
+    assert s.lesson.done and not s.playback.playing
     assert s.shell.play.label == "Play again"
     s.play_pause()
-    assert s.playing and s.lesson.k == 0
+    assert s.playback.playing and s.lesson.k == 0
     run_frames(s, 30)
     s.reset()  # a finished run starts again
-    assert s.playing and s.lesson.k == 0
+    assert s.playback.playing and s.lesson.k == 0
 
 
 def test_speed_scales_steps_per_frame(make_session, monkeypatch):
     # The wall-clock budget is tested below; here a loaded CI machine must not cut frames short.
-    monkeypatch.setattr("app.ui.session.STEP_BUDGET", 1e6)
+    monkeypatch.setattr("app.ui.playback.STEP_BUDGET", 1e6)
     s = make_session("disk-2d")
     s.panels.compare.value = False  # no comparison thread competing for the GIL
     s.set_speed(4.0)
@@ -256,7 +257,7 @@ def test_slow_lesson_degrades_instead_of_lagging(make_session):
     t0 = time.perf_counter()
     s.tick(FRAME)  # wants 33 steps of 2 ms: the budget stops it early
     assert time.perf_counter() - t0 < 0.8 * 33 * 0.002 + 0.02
-    assert s.lagging and 0 < s.lesson.k < 33
+    assert s.playback.lagging and 0 < s.lesson.k < 33
 
 
 # -- lesson switching --------------------------------------------------------------------------
@@ -267,22 +268,22 @@ def test_switching_lesson_rebuilds_gui_and_scene(make_session):
     assert s.lesson.id == "disk-2d"
     assert set(s.panels.controls) == {p.name for p in Disk2D.PARAMS}
     assert old_controls["gamma"].handle._impl.removed
-    assert f"{ROOT}/obstacle" in s.renderer.names
-    assert f"{ROOT}/safe_set" not in s.renderer.names
+    assert f"{ROOT}/obstacle" in s.view.renderer.names
+    assert f"{ROOT}/safe_set" not in s.view.renderer.names
 
 
 # -- comparison trails -------------------------------------------------------------------------
 def test_comparison_trails_arrive_and_are_drawn(make_session):
     s = make_session("phase-plane")
     deadline = time.monotonic() + 4.0
-    while s.comparison is None and time.monotonic() < deadline:
+    while s.jobs.comparison is None and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert s.comparison is not None and len(s.comparison) == 3
+    assert s.jobs.comparison is not None and len(s.jobs.comparison) == 3
     run_frames(s, 1)
-    assert {f"{ROOT}/compare_{i}" for i in range(3)} <= s.renderer.names
+    assert {f"{ROOT}/compare_{i}" for i in range(3)} <= s.view.renderer.names
     s.panels.compare.value = False
     run_frames(s, 1)
-    assert f"{ROOT}/compare_0" not in s.renderer.names
+    assert f"{ROOT}/compare_0" not in s.view.renderer.names
 
 
 def test_comparison_worker_delivers_only_the_newest_request():
@@ -314,12 +315,12 @@ def test_a_failing_lesson_is_contained_in_its_session(make_session):
     bad = make_session("broken", registry={"broken": BrokenDisk}, start_loop=True)
     good = make_session("disk-2d", start_loop=True)
     time.sleep(0.4)
-    assert bad.errors and isinstance(bad.errors[0], RuntimeError)
-    assert not bad.playing and bad.alive
+    assert bad.notifier.errors and isinstance(bad.notifier.errors[0], RuntimeError)
+    assert not bad.playback.playing and bad.alive
     assert bad.client.notes and "lesson bug" in bad.client.notes[0][1]
     stopped = [n for n in bad.client.notes if n[0] == "The simulation stopped"]
     assert len(stopped) == 1  # reported once, not every frame
-    assert good.alive and good.lesson.k > 5 and not good.errors
+    assert good.alive and good.lesson.k > 5 and not good.notifier.errors
 
 
 def test_disconnect_stops_the_session_thread(server):
@@ -333,7 +334,7 @@ def test_disconnect_stops_the_session_thread(server):
         assert client.client_id not in reg.sessions
     finally:
         session.panels.remove()
-        session.renderer.clear()
+        session.view.renderer.clear()
 
 
 def test_disconnect_before_connect_finishes_closes_the_session(server):
@@ -396,9 +397,9 @@ def test_renderer_draws_and_moves_a_urdf_robot(server):
         r.update(Scene([Robot("arm", urdf=UR5, q=q, package_root=ERD)], view="3d"))
         view = r._robots[f"{ROOT}/arm"]
         assert view.n_joints == 6
-        before = [tuple(f.wxyz) for f in view.view._joint_frames]
+        before = [tuple(f.wxyz) for f in view.frames]
         r.update(Scene([Robot("arm", urdf=UR5, q=np.full(6, 0.5), package_root=ERD)]))
-        after = [tuple(f.wxyz) for f in view.view._joint_frames]
+        after = [tuple(f.wxyz) for f in view.frames]
         assert before != after
     finally:
         r.clear()
@@ -507,8 +508,8 @@ def _wait_for(predicate, timeout: float = 20.0, what: str = "condition") -> None
 def test_comparison_signal_plot_has_one_series_per_value_in_trail_colors(make_session):
     s = make_session("disk-2d")
     run_frames(s, 10)
-    _wait_for(lambda: s.comparison is not None, what="the comparison runs")
-    s._render(force=True)
+    _wait_for(lambda: s.jobs.comparison is not None, what="the comparison runs")
+    s.redraw()
     plot = s.panels.compare_plot.handle
     values = Disk2D.compare_values
     assert plot.visible and plot.title.startswith("h for several γ")
@@ -517,7 +518,7 @@ def test_comparison_signal_plot_has_one_series_per_value_in_trail_colors(make_se
     assert labels[1 + len(values)].startswith("live (γ = 1")
     # t, the runs, live, zero line and the hidden range series
     assert len(plot.data) == len(plot.series) == len(values) + 4
-    scene = s.lesson.scene(comparison=s.comparison)
+    scene = s.lesson.scene(comparison=s.jobs.comparison)
     trails = {e.name: e.color for e in scene.elements if e.name.startswith("compare_")}
     for i in range(len(values)):
         assert plot.series[1 + i]["stroke"] == css(trails[f"compare_{i}"])
@@ -526,7 +527,7 @@ def test_comparison_signal_plot_has_one_series_per_value_in_trail_colors(make_se
     assert all(np.isfinite(r).all() for r in runs)
     assert 0 < np.isfinite(live).sum() < len(t)  # the live run is part-way through
     s.panels.compare.value = False
-    s._render(force=True)
+    s.redraw()
     assert not plot.visible
 
 
@@ -539,9 +540,9 @@ def test_trail_colors_follow_each_lessons_palette_offset():
 
 def test_xy_plot_shows_the_safe_set_boundary_and_the_live_point(make_session):
     s = make_session("human-replay")
-    s._on_compare(False)
+    s.panels.compare.value = False
     run_frames(s, 8)
-    s._render(force=True)
+    s.redraw()
     assert len(s.panels.xy.handles) == 1
     plot = s.panels.xy.handles[0]
     x, boundary, trail, now, ramp = plot.data
@@ -559,16 +560,16 @@ def test_xy_plot_shows_the_safe_set_boundary_and_the_live_point(make_session):
 
 def test_energy_terms_table_in_the_live_qp_panel(make_session):
     s = make_session("energy-cbf")
-    s._on_compare(False)
+    s.panels.compare.value = False
     run_frames(s, 3)
-    s._render(force=True)
+    s.redraw()
     table = s.panels.extra.content
     for term in ("γ_e J_h q̇", "q̇ᵀK q̇", "Gᵀq̇", "−q̇ᵀK q̇_d", "−γ h_D", "h_D", "kinetic energy"):
         assert term in table
     assert "γ_e J_h q̇" not in s.panels.metrics.content  # terms and run metrics kept apart
     assert extra_html({}) == ""
     disk = make_session("disk-2d")
-    disk._render(force=True)
+    disk.redraw()
     assert disk.panels.extra.content == ""
 
 
@@ -582,7 +583,7 @@ def test_sweep_finds_where_the_kinematic_filter_breaks(make_session, monkeypatch
     assert panel.running and panel.button.disabled and panel.progress.visible
     assert not s.start_sweep()  # one at a time
     _wait_for(lambda: not panel.running, timeout=60, what="the sweep")
-    assert not s.errors
+    assert not s.notifier.errors
     curves = panel.result.curves
     assert set(curves) == {"kinematic CBF", "energy CBF"}
     assert all(np.isfinite(c).all() for c in curves.values())
@@ -597,14 +598,14 @@ def test_sweep_finds_where_the_kinematic_filter_breaks(make_session, monkeypatch
     assert s.start_sweep()
     s.open_lesson("disk-2d")
     time.sleep(1.5)
-    assert s.panels.sweep.result is None and not s.panels.sweep.running and not s.errors
+    assert s.panels.sweep.result is None and not s.panels.sweep.running and not s.notifier.errors
 
 
 # -- timeline ------------------------------------------------------------------------------------
 def _seek(s: Session, t: float) -> None:
     s.seek(t)
     for _ in range(2000):
-        if not s.seeker.active:
+        if not s.playback.seeker.active:
             return
         s.tick(FRAME)
     raise AssertionError("seek did not finish")
@@ -617,23 +618,23 @@ def _physics(row: dict[str, float]) -> dict[str, float]:
 
 def test_seek_backward_then_forward_gives_the_same_state(make_session):
     s = make_session("human-replay")
-    s._on_compare(False)
+    s.panels.compare.value = False
     _seek(s, 1.0)
     assert s.lesson.t == pytest.approx(1.0, abs=s.lesson.p["dt"])
     state = (_physics(s.lesson.history.last()), s.lesson.q_cmd.copy(), s.lesson.k)
     s.panels.timeline.slider.value = 0.4  # the user drags the slider back
-    assert s.seeker.active
+    assert s.playback.seeker.active
     s.tick(FRAME)
     assert s.lesson.t <= 0.4 + 1e-9
-    s._render(force=True)
-    assert "seeking" in s.shell.time.content or not s.seeker.active
+    s.redraw()
+    assert "seeking" in s.shell.time.content or not s.playback.seeker.active
     _seek(s, 0.4)
     assert s.lesson.t == pytest.approx(0.4, abs=s.lesson.p["dt"])
     _seek(s, 1.0)
     assert _physics(s.lesson.history.last()) == state[0]
     assert np.array_equal(s.lesson.q_cmd, state[1]) and s.lesson.k == state[2]
     s.panels.timeline._user_at = -1e9  # the user let go long ago
-    s._render(force=True)
+    s.redraw()
     assert s.panels.timeline.slider.value == pytest.approx(1.0, abs=0.05)
 
 
@@ -643,25 +644,25 @@ RECORDING = Path(__file__).resolve().parents[1] / "assets/recordings/box_carry.c
 
 def test_malformed_upload_is_refused_and_the_run_keeps_its_recording(make_session):
     s = make_session("human-replay")
-    s._on_compare(False)
+    s.panels.compare.value = False
     run_frames(s, 5)
     k = s.lesson.k
     button = s.panels.uploads["recording"]
     _browser_edit(button, UploadedFile("bad.csv", b"t,x,y\n0,0,0\n0.01,0,0\n"))
     assert s.lesson.p["recording"] == ""
-    title, message = s.notifications[-1]
+    title, message = s.notifier.notifications[-1]
     assert "bad.csv" in title and "bad.csv" in message and "z" in message
-    assert str(s.uploads.directory) not in message  # the user's name, not our temp path
-    assert not s.failed and s.playing
+    assert str(s.files.uploads.directory) not in message  # the user's name, not our temp path
+    assert not s.notifier.failed and s.playback.playing
     run_frames(s, 3)
     assert s.lesson.k > k  # the old run goes on
-    s.uploads.limit = 1000
+    s.files.uploads.limit = 1000
     assert not s.upload("recording", "big.csv", b"x" * 2000)
-    assert "limited" in s.notifications[-1][1]
-    s.uploads.limit = 20 * 2**20
+    assert "limited" in s.notifier.notifications[-1][1]
+    s.files.uploads.limit = 20 * 2**20
     assert s.upload("recording", "my walk.csv", RECORDING.read_bytes())
     path = Path(s.lesson.p["recording"])
-    assert path.name.endswith("my_walk.csv") and path.parent == s.uploads.directory
+    assert path.name.endswith("my_walk.csv") and path.parent == s.files.uploads.directory
     assert s.lesson.k == 0  # restarted with the new recording
     assert sorted(p.name for p in path.parent.iterdir()) == [path.name]  # old uploads gone
     s.close()
@@ -713,13 +714,12 @@ def test_joint_poser_matches_the_urdf_kinematics(server, which):
         r.update(Scene([el]))
         view = r._robots[f"{ROOT}/arm"]
         assert view.poser is not None
-        urdf = view.view._urdf
+        urdf = view.urdf
         for q in np.random.default_rng(1).uniform(-2, 2, (3, 6)):
             el.q = q
             r.update(Scene([el]))
             urdf.update_cfg(q)
-            for joint, frame in zip(urdf.joint_map.values(), view.view._joint_frames,
-                                    strict=True):
+            for joint, frame in zip(urdf.joint_map.values(), view.frames, strict=True):
                 T = urdf.get_transform(joint.child, joint.parent)
                 w = SO3.from_matrix(T[:3, :3]).wxyz
                 assert min(abs(w - frame.wxyz).max(), abs(w + frame.wxyz).max()) < 1e-9
@@ -730,13 +730,13 @@ def test_joint_poser_matches_the_urdf_kinematics(server, which):
 
 def test_ghost_robots_are_tinted_and_move_at_a_lower_rate(make_session):
     s = make_session("energy-cbf")
-    s._on_compare(False)
-    robots = s.renderer._robots
+    s.panels.compare.value = False
+    robots = s.view.renderer._robots
     assert set(robots) == {f"{ROOT}/robot_{m}" for m in ("none", "kinematic", "energy")}
     solid, ghost = robots[f"{ROOT}/robot_energy"], robots[f"{ROOT}/robot_kinematic"]
     assert solid.tint is None
     assert ghost.tint == (*MODE_COLORS["kinematic"], 0.35)
-    mesh = ghost.view._meshes[0]
+    mesh = ghost.meshes[0]
     assert tuple(mesh.color) == MODE_COLORS["kinematic"] and mesh.opacity == 0.35
     el = Robot("x", MODE_COLORS["none"], 0.35, urdf=PUMA_URDF, q=np.zeros(6))
     view = robots[f"{ROOT}/robot_none"]
@@ -746,4 +746,4 @@ def test_ghost_robots_are_tinted_and_move_at_a_lower_rate(make_session):
     el.q = np.full(6, 0.2)
     assert not view.update(el, throttle=True)  # too soon for a ghost
     assert view.update(el, throttle=False)  # a paused run always shows the true pose
-    assert s.backdrop.handles[0].position[2] == pytest.approx(-0.672)  # floor under pedestal
+    assert s.view.backdrop.handles[0].position[2] == pytest.approx(-0.672)  # floor under pedestal

@@ -3,7 +3,9 @@ parameter), run exports out (CSV and JSON, the same text as ``cbf-lab run``).
 
 Uploads land in one private temporary directory per tab, removed when the tab closes; files
 no parameter refers to any more are deleted as soon as a newer upload replaces them. The size
-is capped before anything is written, with a message that says so.
+is capped before anything is written, with a message that says so. ``TabFiles`` is a tab's
+files collaborator; exporting a replay (``server.get_scene_serializer()``'s self-contained
+HTML) would be one more kind in ``EXPORTS`` and ``export_run``.
 """
 
 from __future__ import annotations
@@ -11,16 +13,22 @@ from __future__ import annotations
 import re
 import shutil
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
+
+import viser
 
 from lessons.core.lesson import Lesson
 
 from ..runs import run_csv, run_json_file
+from .notifier import Notifier
 
 MAX_UPLOAD_BYTES = 20 * 2**20
 EXPORTS = ("CSV", "JSON")
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+Refused = Callable[[str], None]
+Apply = Callable[[dict[str, Any], Refused], bool]  # the session's apply(changes, on_refused)
 
 
 class UploadError(ValueError):
@@ -81,3 +89,42 @@ def export_run(lesson: Lesson, kind: str) -> tuple[str, bytes]:
     if kind.upper() == "JSON":
         return f"{stem}.json", run_json_file(lesson).encode()
     return f"{stem}.csv", run_csv(lesson).encode()
+
+
+class TabFiles:
+    """Uploads and downloads of one tab. The session calls these under its lock."""
+
+    def __init__(self, client: viser.ClientHandle, notifier: Notifier,
+                 limit: int = MAX_UPLOAD_BYTES) -> None:
+        self.client = client
+        self.notifier = notifier
+        self.uploads = UploadStore(limit)
+
+    def upload(self, lesson: Lesson, name: str, filename: str, content: bytes,
+               apply: Apply) -> bool:
+        """A file for path parameter ``name``: stored in the tab's upload directory and
+        handed to the lesson through ``apply``; a refusal leaves the current run and its file
+        untouched."""
+        try:
+            path = str(self.uploads.store(filename, content))
+        except UploadError as err:
+            self._refuse(filename, str(err))
+            return False
+        ok = apply({name: path}, lambda msg: self._refuse(filename, msg.replace(path, filename)))
+        self.uploads.keep_only(str(v) for k, v in lesson.p.items()
+                               if lesson.params.by_name[k].kind == "path")
+        if ok:
+            self.notifier.notify(f"{filename} loaded", "The run restarted with it.")
+        return ok
+
+    def _refuse(self, filename: str, message: str) -> None:
+        self.notifier.refuse(f"{filename} refused", f"Could not use {filename}", message)
+
+    def send(self, name: str, data: bytes) -> None:
+        """Send an export (``export_run``) to the browser as a file download."""
+        send = getattr(self.client, "send_file_download", None)
+        if send is not None:
+            send(name, data, save_immediately=True)
+
+    def close(self) -> None:
+        self.uploads.cleanup()

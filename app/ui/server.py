@@ -21,7 +21,7 @@ from lessons.core.lesson import Lesson
 
 from .. import jobs
 from .session import Session
-from .style import apply_theme
+from .widgets.style import apply_theme
 
 log = logging.getLogger(__name__)
 

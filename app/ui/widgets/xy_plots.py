@@ -16,7 +16,7 @@ import numpy as np
 from lessons.core.lesson import XYPlot
 from lessons.core.scene import PALETTE
 
-from .plots import (
+from .charts import (
     RANGE_SERIES,
     chart_options,
     css,

@@ -1,58 +1,37 @@
-"""A URDF robot from a scene ``Robot`` element, drawn with ``viser.extras.ViserUrdf``.
+"""A robot from a scene ``Robot`` element: its URDF's nodes (``urdf.py``), posed per frame.
 
-``package://`` mesh paths are resolved against the element's ``package_root`` first, then
-next to the URDF, so robots from example-robot-data and from the project's own files both load.
-
-Moving a robot is the most expensive thing a frame does: ``ViserUrdf.update_cfg`` recomputes
-every joint transform through yourdfpy's scene graph and converts each rotation matrix to a
-quaternion (~2 ms per robot). ``JointPoser`` does the same job from each joint's fixed origin
-and axis, touching only the joints whose angle changed (~0.3 ms). Translucent robots (ghosts)
-are tinted with the element's colour and may be refreshed at a lower rate.
+Moving a robot is the most expensive thing a frame does: recomputing every joint transform
+through yourdfpy's scene graph and converting each rotation matrix to a quaternion costs
+~2 ms per robot. ``JointPoser`` does the same job from each joint's fixed origin and axis,
+touching only the joints whose angle changed (~0.3 ms). A URDF with a joint type it does not
+handle is posed by ``GraphPoser`` through yourdfpy instead. Translucent robots (ghosts) are
+tinted with the element's colour and may be refreshed at a lower rate.
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import time
-from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+import viser
+from viser.transforms import SO3
 
 from lessons.core.scene import Robot
 
-log = logging.getLogger(__name__)
+from .urdf import Tint, add_urdf, load_urdf
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 GHOST_PERIOD_S = 1.0 / 15.0  # translucent robots move at most this often while a run plays
 _MOVING = ("revolute", "continuous", "prismatic")
 
 
-def resolve_mesh(fname: str, urdf_dir: Path, package_root: Path | None) -> str:
-    """A mesh file name from a URDF as an existing path when one can be found."""
-    if fname.startswith("package://"):
-        rest = fname[len("package://"):]
-        tail = rest.split("/", 1)[1] if "/" in rest else rest
-        roots = [package_root] if package_root is not None else []
-        for root in [*roots, urdf_dir, urdf_dir.parent]:
-            for candidate in (root / rest, root / tail):
-                if candidate.exists():
-                    return str(candidate)
-    import yourdfpy
-
-    return yourdfpy.filename_handler_magic(fname, dir=str(urdf_dir))
-
-
-def load_urdf(path: Path, package_root: Path | None) -> Any:
-    import yourdfpy
-
-    path = Path(path)
-    return yourdfpy.URDF.load(
-        path, build_scene_graph=True, load_meshes=True, build_collision_scene_graph=False,
-        load_collision_meshes=False,
-        filename_handler=partial(resolve_mesh, urdf_dir=path.parent, package_root=package_root),
-    )
+class Poser(Protocol):
+    def pose(self, q: np.ndarray) -> int: ...
 
 
 def quat_mul(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
@@ -69,13 +48,12 @@ def axis_quat(axis: np.ndarray, angle: float) -> tuple[float, float, float, floa
 
 
 class JointPoser:
-    """Sets the joint frames of a ``ViserUrdf`` from a configuration vector (actuated joints,
-    in the URDF's order), sending only what changed. ``None`` from ``build`` when the URDF
-    has a joint type this does not handle; the caller then uses ``update_cfg``."""
+    """Sets a robot's joint frames from a configuration vector (actuated joints, in the
+    URDF's order), sending only what changed. ``None`` from ``build`` when the URDF has a
+    joint type this does not handle."""
 
-    def __init__(self, joints: list[Any], frames: list[Any], actuated: list[str]) -> None:
-        from viser.transforms import SO3
-
+    def __init__(self, joints: list[yourdfpy.Joint], frames: list[viser.FrameHandle],
+                 actuated: list[str]) -> None:
         self.frames = frames
         self.joints = joints
         self.index = {name: i for i, name in enumerate(actuated)}
@@ -90,16 +68,15 @@ class JointPoser:
         self._last: list[float | None] = [None] * len(joints)
 
     @classmethod
-    def build(cls, view: Any, urdf: Any) -> JointPoser | None:
+    def build(cls, urdf: yourdfpy.URDF, frames: list[viser.FrameHandle]) -> JointPoser | None:
         joints = list(urdf.joint_map.values())
-        frames = list(getattr(view, "_joint_frames", []))
         if len(frames) != len(joints):
             return None
         if any(j.type not in (*_MOVING, "fixed") for j in joints):
             return None
         return cls(joints, frames, list(urdf.actuated_joint_names))
 
-    def angle(self, j: Any, q: np.ndarray) -> float:
+    def angle(self, j: yourdfpy.Joint, q: np.ndarray) -> float:
         if j.mimic is not None:
             src = float(q[self.index[j.mimic.joint]]) if j.mimic.joint in self.index else 0.0
             return float(j.mimic.multiplier or 1.0) * src + float(j.mimic.offset or 0.0)
@@ -126,7 +103,23 @@ class JointPoser:
         return sent
 
 
-def tint_of(el: Robot) -> tuple[int, int, int, float] | None:
+class GraphPoser:
+    """Any URDF, posed through yourdfpy's scene graph (every frame, every time)."""
+
+    def __init__(self, urdf: yourdfpy.URDF, frames: list[viser.FrameHandle]) -> None:
+        self.urdf = urdf
+        self.pairs = list(zip(urdf.joint_map.values(), frames, strict=True))
+
+    def pose(self, q: np.ndarray) -> int:
+        self.urdf.update_cfg(q)
+        for joint, frame in self.pairs:
+            T = self.urdf.get_transform(joint.child, joint.parent)
+            frame.wxyz = SO3.from_matrix(T[:3, :3]).wxyz
+            frame.position = T[:3, 3]
+        return len(self.pairs)
+
+
+def tint_of(el: Robot) -> Tint | None:
     """The override colour of a robot: translucent robots (ghosts) become one flat tint of
     their element colour, so several of them stay apart; opaque ones keep the URDF's own
     materials."""
@@ -139,20 +132,19 @@ def tint_of(el: Robot) -> tuple[int, int, int, float] | None:
 class RobotView:
     """One robot under ``path``: a base frame holding the URDF's joint frames and meshes."""
 
-    def __init__(self, target: Any, path: str, el: Robot) -> None:
-        from viser.extras import ViserUrdf
-
+    def __init__(self, api: viser.SceneApi, path: str, el: Robot) -> None:
         self.urdf_path = Path(el.urdf)
         self.package_root = el.package_root
         self.tint = tint_of(el)
-        self.base = target.scene.add_frame(path, show_axes=False,
-                                           position=np.asarray(el.base, float))
-        urdf = load_urdf(self.urdf_path, el.package_root)
-        self.view = ViserUrdf(target, urdf, root_node_name=path,
-                              mesh_color_override=self.tint)  # type: ignore[arg-type]
-        self.n_joints = len(self.view.get_actuated_joint_names())
-        self.poser = JointPoser.build(self.view, urdf)
-        self.lowest_z = float(urdf.scene.bounds[0][2]) if urdf.scene is not None else 0.0
+        self.base = api.add_frame(path, show_axes=False, position=np.asarray(el.base, float))
+        self.urdf = load_urdf(self.urdf_path, el.package_root)
+        nodes = add_urdf(api, self.urdf, path, self.tint)
+        self.frames, self.meshes = nodes.frames, nodes.meshes
+        self.n_joints = len(self.urdf.actuated_joint_names)
+        self.poser: Poser = (JointPoser.build(self.urdf, self.frames)
+                             or GraphPoser(self.urdf, self.frames))
+        scene = self.urdf.scene
+        self.lowest_z = float(scene.bounds[0][2]) if scene is not None else 0.0
         self._q: np.ndarray | None = None
         self._posed_at = -math.inf
 
@@ -177,10 +169,7 @@ class RobotView:
         now = time.monotonic()
         if throttle and self.tint is not None and now - self._posed_at < GHOST_PERIOD_S:
             return False
-        if self.poser is not None:
-            self.poser.pose(q)
-        else:
-            self.view.update_cfg(q)
+        self.poser.pose(q)
         self._q, self._posed_at = q, now
         return True
 

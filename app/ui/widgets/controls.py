@@ -15,7 +15,7 @@ from typing import Any
 
 from lessons.core.params import Param
 
-from .geometry import nice_step
+from ..numeric import nice_step
 
 OnChange = Callable[[str, Any], None]
 TYPING_PAUSE_S = 0.6  # typed input is applied once the user stops typing for this long

@@ -10,16 +10,16 @@ matching trail in the scene, read from the scene's ``compare_<i>`` elements.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
+import viser
 
 from lessons.core.lesson import Comparison, Lesson
 from lessons.core.records import History
 from lessons.core.scene import PALETTE, Color, Scene
 
-from .geometry import downsample_indices
-from .plots import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
+from ..numeric import downsample_indices
+from .charts import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
 
 MAX_POINTS = 1000
 LIVE_COLOR = "#212529"
@@ -69,12 +69,13 @@ def compare_arrays(runs: Sequence[Comparison], history: History,
 class ComparisonPlot:
     """The chart, hidden until the first comparison arrives."""
 
-    def __init__(self, gui: Any, lesson: Lesson, duration: float) -> None:
+    def __init__(self, gui: viser.GuiApi, lesson: Lesson, duration: float) -> None:
         assert lesson.compare_signal is not None and lesson.compare_param is not None
         self.signal = lesson.compare_signal
         self.param = lesson.params.by_name[lesson.compare_param].display
         self.values = tuple(lesson.compare_values)
         self._key: tuple | None = None
+        self.colors: list[Color] = []  # of the trails, as last drawn in the scene
         n = len(self.values) + 4
         self.handle = gui.add_uplot(
             tuple(np.zeros(0) for _ in range(n)), self._series(self.values, [], float("nan")),
@@ -95,9 +96,13 @@ class ComparisonPlot:
         self.handle.scales = {**self.handle.scales,
                               "x": {"time": False, "range": (0.0, float(duration))}}
 
+    def follow_colors(self, scene: Scene) -> None:
+        self.colors = trail_colors(scene)
+
     def update(self, runs: Sequence[Comparison] | None, history: History,
-               colors: Sequence[Color], live_value: float) -> bool:
+               live_value: float) -> bool:
         """Redraw if anything changed; hide the chart while there are no runs."""
+        colors = self.colors
         if not runs:
             self.handle.visible = False
             self._key = None

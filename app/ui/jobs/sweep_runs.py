@@ -1,10 +1,11 @@
-""""Find where it breaks": whole runs over ``sweep_values`` of ``compare_param``, one curve of
-``sweep_metric`` per entry of ``sweep_variants`` (lesson 4: kinematic vs energy CBF).
+"""The sweep runs of one tab, "find where it breaks": whole runs over ``sweep_values`` of
+``compare_param``, one curve of ``sweep_metric`` per entry of ``sweep_variants`` (lesson 4:
+kinematic vs energy CBF). (Its button, progress and chart are ``widgets/sweep_panel.py``.)
 
 Everything the sweep needs comes from the lesson class: the parameter, the values, the
 variants (parameter overrides) and the metric, so every lesson gets the feature. The runs go
-to the shared comparison process pool, a bounded number at a time, so they neither stall the
-live simulation (it keeps a core) nor starve other tabs. Each sweep carries a generation;
+to the shared job runner (``app/jobs.py``), a bounded number at a time, so they neither stall
+the live simulation (it keeps a core) nor starve other tabs. Each sweep carries a generation;
 a newer sweep, a lesson change or a closed tab makes the old one stop submitting and its late
 results are dropped.
 """
@@ -26,7 +27,7 @@ import numpy as np
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamSet
 
-from .. import jobs
+from ... import jobs
 
 log = logging.getLogger(__name__)
 

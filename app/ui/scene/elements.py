@@ -1,40 +1,24 @@
-"""Scene (plain data from a lesson) -> viser scene handles, updated in place by element name.
+"""How each scene element looks: plain ``Element`` data -> *specs* of viser scene nodes.
 
-Each element becomes one or more *specs*: a viser ``add_*`` method with ``fixed`` arguments
-(a change recreates the handle) and ``live`` properties (assigned on the existing handle; viser
-itself skips values that did not change). Handles whose names disappear are removed. Robots go
-through ``viser.extras.ViserUrdf``; draggable elements get transform controls (``drag.py``).
+A spec is a viser ``add_*`` method with ``fixed`` arguments (a change recreates the node) and
+``live`` properties (assigned on the existing node; viser itself skips values that did not
+change). One builder per element type; a flat view stacks kinds of elements in painter's
+order. Pure functions of the element and the view, so they are tested without a scene; the
+renderer (``renderer.py``) turns specs into nodes. Robots are drawn by ``robot.py``.
 """
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from lessons.core.scene import (
-    Arrow,
-    Element,
-    Label,
-    Point,
-    Points,
-    Polyline,
-    Region,
-    Robot,
-    Scene,
-    Sphere,
-)
+from lessons.core.scene import Arrow, Element, Label, Point, Points, Polyline, Region, Scene, Sphere
 
 from . import geometry as geo
-from .drag import DragControls, DragHandler, LimitsFor
-from .robot import RobotView
 
-log = logging.getLogger(__name__)
-
-ROOT = "/lesson"
 _HIDDEN_SEGMENT = np.zeros((1, 2, 3), np.float32)
 
 
@@ -280,93 +264,3 @@ def legend_entries(scene: Scene) -> list[tuple[str, tuple[int, int, int]]]:
     """Labels of lines and regions, which have no single spot to write them on: a legend."""
     return [(e.label, e.color) for e in scene.elements
             if e.label and isinstance(e, (Polyline, Region, Points))]
-
-
-@dataclass
-class _Node:
-    fingerprint: tuple
-    handle: Any
-
-
-class SceneRenderer:
-    """Keeps one client's viser scene equal to the latest ``Scene`` of its lesson."""
-
-    def __init__(self, target: Any, on_drag: DragHandler | None = None,
-                 limits_for: LimitsFor | None = None) -> None:
-        self.target = target  # a ClientHandle (or anything with .scene, for ViserUrdf)
-        self.api = target.scene
-        self._nodes: dict[str, _Node] = {}
-        self._robots: dict[str, RobotView] = {}
-        self.drags = DragControls(self.api, on_drag, limits_for)
-        self.ctx = Context("3d", 2.0)
-        self.legend: list[tuple[str, tuple[int, int, int]]] = []
-
-    @property
-    def names(self) -> set[str]:
-        return set(self._nodes) | set(self._robots)
-
-    @property
-    def floor_z(self) -> float | None:
-        """Where the floor belongs: under the lowest robot pedestal (None without robots)."""
-        return min((r.floor_z for r in self._robots.values()), default=None)
-
-    def update(self, scene: Scene, throttle: bool = False) -> None:
-        """Make the viser scene match ``scene``; ``throttle`` (a playing run, where the next
-        frames catch up) lets ghost robots skip frames."""
-        self.ctx = Context(scene.view, max(float(scene.extent), 1e-6))
-        seen: set[str] = set()
-        for el in scene.elements:
-            if isinstance(el, Robot):
-                seen.add(self._robot(el, throttle))
-                continue
-            for suffix, spec in element_specs(el, self.ctx):
-                path = f"{ROOT}/{el.name}{suffix}"
-                handle = self._apply(path, spec)
-                if el.drag is not None and suffix in ("", "__outline"):
-                    self.drags.bind_node(el, handle)
-                seen.add(path)
-        for path in [p for p in self._nodes if p not in seen]:
-            self._nodes.pop(path).handle.remove()
-        for path in [p for p in self._robots if p not in seen]:
-            self._robots.pop(path).remove()
-        self.drags.sync(scene.elements, self.ctx.extent)
-        self.legend = legend_entries(scene)
-
-    def clear(self) -> None:
-        for node in self._nodes.values():
-            node.handle.remove()
-        for robot in self._robots.values():
-            robot.remove()
-        self._nodes.clear()
-        self._robots.clear()
-        self.drags.clear()
-        self.legend = []
-
-    def _apply(self, path: str, spec: Spec) -> Any:
-        fp = spec.fingerprint()
-        node = self._nodes.get(path)
-        if node is not None and node.fingerprint != fp:
-            node.handle.remove()
-            node = None
-        if node is None:
-            live = dict(spec.live)
-            visible = live.pop("visible", True)
-            handle = getattr(self.api, spec.method)(path, **spec.fixed, **live)
-            handle.visible = visible
-            self._nodes[path] = _Node(fp, handle)
-            return handle
-        for key, value in spec.live.items():
-            setattr(node.handle, key, value)
-        return node.handle
-
-    def _robot(self, el: Robot, throttle: bool = False) -> str:
-        path = f"{ROOT}/{el.name}"
-        view = self._robots.get(path)
-        if view is not None and not view.matches(el):
-            view.remove()
-            view = None
-        if view is None:
-            view = RobotView(self.target, path, el)
-            self._robots[path] = view
-        view.update(el, throttle)
-        return path

@@ -1,13 +1,14 @@
 """The CBF Lab stylesheet and theme, injected once per browser tab.
 
 viser's HTML element inserts its content with innerHTML, so a ``<style>`` element placed there
-applies to the whole page; that is how the read-outs, the typeset math and the logarithmic
-sliders get their look without touching viser's own bundle.
+applies to the whole page; that is how the read-outs and the typeset math get their look
+without touching viser's own bundle. What reaches into viser's page itself (its title, its
+key handling, one element's DOM id) lives in ``page.py``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import viser
 
 BRAND = (38, 110, 220)
 
@@ -82,30 +83,7 @@ math[display="inline"] { font-size: 1.04em; }
 """
 
 
-# viser names the page "Viser" and offers no setting, and its keyboard camera controls treat
-# arrow keys pressed on a focused slider as camera moves (a slider thumb is not a form
-# element to them), so nudging γ with the keyboard would also spin the view. An image that
-# fails to load is the one way innerHTML content may run a statement: it names the tab and
-# stops arrow keys from bubbling past a slider (after React has handled them, before the
-# camera listener on document).
-_SCRIPT = ("document.title='CBF Lab';"
-           "if(!window.cbfKeys){window.cbfKeys=1;"
-           "document.body.addEventListener('keydown',function(e){"
-           "var t=e.target;if(t&&t.closest&&t.closest('[role=slider]'))e.stopPropagation();"
-           "});}")
-TITLE_HTML = f'<img alt="" src="data:," style="display:none" onerror="{_SCRIPT}">'
-
-
-def log_slider_css(slider_ids: list[str]) -> str:
-    """Hide the index box next to each logarithmic slider: its number box above shows the
-    real value, while the slider's own box would show a meaningless ladder index."""
-    if not slider_ids:
-        return ""
-    sel = ", ".join(f'[id="{i}"] + *' for i in slider_ids)
-    return f"<style>{sel} {{ display: none !important; }}</style>"
-
-
-def apply_theme(gui: Any) -> None:
+def apply_theme(gui: viser.GuiApi) -> None:
     """Title, brand colour and no share button (it would contact an outside server)."""
     gui.configure_theme(
         titlebar_content=None, control_width="large", dark_mode=False, show_logo=False,

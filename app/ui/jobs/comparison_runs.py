@@ -1,11 +1,12 @@
-"""γ-comparison trails (Figures 3 and 4) computed off the simulation thread.
+"""The comparison runs of one tab: γ-comparison trails (Figures 3 and 4) computed off the
+simulation thread. (Their chart is ``widgets/comparison_plot.py``.)
 
 A comparison runs whole headless copies of the lesson: 0.2–1 s for most lessons, ~9 s for
 the human replay. Run on a thread, that pure-Python work would hold the GIL against the live
-simulation, so by default it runs in a small shared process pool (one spawned interpreter per
-worker, reused); classes that cannot be imported by name fall back to a thread. Requests are
-debounced (a slider drag sends many) and tagged with a generation number: only the newest
-result is delivered, and a newer request stops the wait for an older one.
+simulation, so by default it goes to the shared job runner (``app/jobs.py``: one process pool
+for CLI, API and UI); classes that cannot be imported by name fall back to its thread.
+Requests are debounced (a slider drag sends many) and tagged with a generation number: only
+the newest result is delivered, and a newer request stops the wait for an older one.
 """
 
 from __future__ import annotations
@@ -19,14 +20,14 @@ from typing import Any
 
 from lessons.core.lesson import Comparison, Lesson
 
-from .. import jobs
+from ... import jobs
 
 log = logging.getLogger(__name__)
 
 DEBOUNCE_S = 0.3
-POOL_WORKERS = 2
 Trails = list[Comparison]
 Deliver = Callable[[int, Trails], None]
+
 
 class ComparisonWorker:
     """One coordinating thread per session; ``request`` never blocks the caller."""

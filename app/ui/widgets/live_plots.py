@@ -8,8 +8,6 @@ to [0, duration], so a run draws left to right.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -18,15 +16,12 @@ from lessons.core.lesson import Plot
 from lessons.core.records import History
 from lessons.core.scene import PALETTE
 
-from .geometry import downsample_indices
+from ..numeric import downsample_indices
+from .charts import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
 
 MAX_PLOT_POINTS = 1000
 INFEASIBLE_COLOR = "#dc322f"
 RUG_Y = 0.03  # height of the infeasible markers on their 0..1 scale
-
-
-def css(color: tuple[int, int, int]) -> str:
-    return "#{:02x}{:02x}{:02x}".format(*color)
 
 
 def bucket_any(flags: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -47,69 +42,6 @@ def plot_arrays(history: History, plot: Plot, bad: np.ndarray) -> tuple[np.ndarr
     flags = bucket_any(bad[:n], idx) if len(bad) >= n else np.zeros(len(idx), bool)
     marker = np.where(flags, RUG_Y, np.nan)
     return (t, *ys, marker, range_ramp(len(t), ys, plot.log_y))
-
-
-def finite_range(arrays: Sequence[np.ndarray], log: bool = False) -> tuple[float, float] | None:
-    """Smallest and largest finite value of ``arrays`` (positive ones for a log axis)."""
-    lo, hi = math.inf, -math.inf
-    for a in arrays:
-        a = np.asarray(a, float)
-        a = a[np.isfinite(a) & (a > 0)] if log else a[np.isfinite(a)]
-        if len(a):
-            lo, hi = min(lo, float(a.min())), max(hi, float(a.max()))
-    return (lo, hi) if lo <= hi else None
-
-
-# uPlot auto-ranges a scale from the first value of each series onward: one series that
-# starts with NaN (a sparse marker, a live run not started, a column of a mode not run) makes
-# the range NaN and the chart blank, and binary float arrays cannot carry uPlot's null gaps.
-# So every data series is left out of auto-ranging, and one hidden series, a ramp over the
-# finite values of all of them, gives the scale its range instead.
-RANGE_SERIES: dict[str, Any] = {"label": "range", "class": "cbf-aux", "auto": True, "width": 0,
-                                "stroke": "rgba(0,0,0,0)", "points": {"show": False}}
-
-
-def unranged(series: dict[str, Any]) -> dict[str, Any]:
-    return {**series, "auto": False}
-
-
-def range_ramp(n: int, arrays: Sequence[np.ndarray], log: bool = False) -> np.ndarray:
-    """The hidden range series for ``n`` samples: from the smallest finite value of
-    ``arrays`` to the largest (constant 1 when there is none)."""
-    rng = finite_range(arrays, log)
-    if rng is None:
-        return np.ones(n)
-    lo, hi = rng
-    return np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
-
-
-def line_series(label: str, color: str, width: float = 1.6,
-                dash: tuple[float, ...] | None = None) -> dict[str, Any]:
-    """A plain line, no markers (the look shared by every chart)."""
-    out: dict[str, Any] = {"label": label, "stroke": color, "width": width,
-                           "points": {"show": False}}
-    if dash:
-        out["dash"] = dash
-    return out
-
-
-def point_series(label: str, color: str, size: float = 6.0) -> dict[str, Any]:
-    """Markers only: for series that are mostly NaN (a live point, a sparse trail), where a
-    line would have nothing to join."""
-    return {"label": label, "stroke": color, "width": 0,
-            "points": {"show": True, "size": size, "fill": color, "stroke": color}}
-
-
-def chart_options(x_label: str | None = None, y_label: str | None = None) -> dict[str, Any]:
-    """Axes, legend, cursor and padding shared by every chart (optional axis titles)."""
-    x_axis: dict[str, Any] = {"size": 28, "ticks": {"size": 4}}
-    y_axis: dict[str, Any] = {"size": 52, "ticks": {"size": 4}}
-    if x_label:
-        x_axis |= {"label": x_label, "labelSize": 16, "labelGap": 0}
-    if y_label:
-        y_axis |= {"label": y_label, "labelSize": 16, "labelGap": 0}
-    return {"axes": (x_axis, y_axis), "legend": {"show": True, "live": False},
-            "cursor": {"drag": {"x": True, "y": False}}, "padding": (6, 14, 0, 0)}
 
 
 def _series(plot: Plot) -> tuple[dict[str, Any], ...]:

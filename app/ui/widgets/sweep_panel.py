@@ -15,9 +15,9 @@ import viser
 from lessons.core.lesson import Lesson
 from lessons.core.scene import PALETTE
 
-from .plots import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
+from ..jobs.sweep_runs import SweepPlan, SweepResult, plan_sweep
+from .charts import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
 from .readouts import num
-from .sweep import SweepPlan, SweepResult, plan_sweep
 
 START_LABEL = "Find where it breaks"
 AGAIN_LABEL = "Sweep again"

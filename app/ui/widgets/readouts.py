@@ -15,9 +15,9 @@ import numpy as np
 from lessons.core.barriers import Row
 from lessons.core.safety_filter import INFEASIBLE, INVALID, SHORTCUT, SOLVED, FilterResult
 
-from .math import latex_to_mathml
-from .plots import css
-from .tally import StatusTally
+from ..tally import StatusTally
+from .charts import css
+from .mathml import latex_to_mathml
 
 _ACTIVE_TOL = 1e-6
 _STATUS_LABEL = {SHORTCUT: "shortcut", SOLVED: "QP solved", INFEASIBLE: "infeasible",

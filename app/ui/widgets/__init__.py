@@ -1,0 +1,1 @@
+"""The GUI of a tab: persistent shell, per-lesson panels and what they are built from."""
