@@ -41,7 +41,7 @@ class SessionRegistry:
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
 
-    def connect(self, client: Any) -> Session | None:
+    def connect(self, client: viser.ClientHandle) -> Session | None:
         try:
             session = Session(client, self.lesson_id, registry=self.registry,
                               api_url=self.api_url)
@@ -61,7 +61,7 @@ class SessionRegistry:
             return None
         return session
 
-    def disconnect(self, client: Any) -> None:
+    def disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             session = self.sessions.pop(client.client_id, None)
             if session is None:

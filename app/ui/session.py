@@ -43,7 +43,7 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -161,7 +161,7 @@ class Session:
         with self.lock:
             self.playback.set_speed(speed)
 
-    def _user(self, action: Any) -> None:
+    def _user(self, action: Callable[[], object]) -> None:
         with self.lock:
             self.notifier.clear()
             self.notifier.guard(action)
@@ -209,7 +209,7 @@ class Session:
             self.jobs.request_comparison(L)
         self.view.invalidate()
 
-    def _show_params(self, names: Any) -> None:
+    def _show_params(self, names: Iterable[str]) -> None:
         if self.panels is not None:
             self.panels.show_values(self.lesson.p, names)
 

@@ -7,9 +7,8 @@ only when the framing or the scene's extent changes.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
+import viser
 
 from lessons.core.scene import Scene
 
@@ -22,9 +21,9 @@ AXIS_COLOR = (90, 98, 110)
 class Backdrop:
     """Grid plus axis lines, axis names and tick labels for one client scene."""
 
-    def __init__(self, api: Any) -> None:
+    def __init__(self, api: viser.SceneApi) -> None:
         self.api = api
-        self.handles: list[Any] = []
+        self.handles: list[viser.SceneNodeHandle] = []
         self._key: tuple | None = None
 
     def update(self, scene: Scene, canvas: Canvas, floor_z: float | None = None) -> None:

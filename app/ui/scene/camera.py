@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import viser
 
 from lessons.core.scene import Scene
 
@@ -92,7 +93,8 @@ def camera_pose(scene: Scene, canvas: Canvas | None = None) -> dict[str, Any]:
             "fov": FOV_3D, "near": 0.01 * ext}
 
 
-def client_canvas(client: Any, reserve_bottom: int, default: Canvas | None = None) -> Canvas:
+def client_canvas(client: viser.ClientHandle, reserve_bottom: int,
+                  default: Canvas | None = None) -> Canvas:
     """The client's canvas size from its last camera message (``default`` before one)."""
     try:
         cam = client.camera
@@ -101,7 +103,7 @@ def client_canvas(client: Any, reserve_bottom: int, default: Canvas | None = Non
         return default or Canvas(reserve_bottom=reserve_bottom)
 
 
-def set_camera(client: Any, scene: Scene, canvas: Canvas) -> bool:
+def set_camera(client: viser.ClientHandle, scene: Scene, canvas: Canvas) -> bool:
     """Point this client's camera at the scene; False if the client has no camera yet."""
     cam = getattr(client, "camera", None)
     if cam is None:

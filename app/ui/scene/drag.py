@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
+import viser
 
 from lessons.core.params import Param
 from lessons.core.scene import Arrow, Element, Label, Point, Robot, Sphere
@@ -72,12 +73,12 @@ def element_position(el: Element) -> np.ndarray | None:
 class DragControls:
     """The gizmos of one scene, keyed by element name."""
 
-    def __init__(self, api: Any, on_drag: DragHandler | None,
+    def __init__(self, api: viser.SceneApi, on_drag: DragHandler | None,
                  limits_for: LimitsFor | None) -> None:
         self.api = api
         self.on_drag = on_drag
         self.limits_for = limits_for
-        self.controls: dict[str, Any] = {}
+        self.controls: dict[str, viser.TransformControlsHandle] = {}
         self._keys: dict[str, tuple] = {}
         self._last_event: dict[str, float] = {}
         self._grab: dict[str, np.ndarray] = {}  # pointer-to-element offset of a node drag
@@ -105,7 +106,7 @@ class DragControls:
         self.controls.clear()
         self._keys.clear()
 
-    def bind_node(self, el: Element, handle: Any) -> None:
+    def bind_node(self, el: Element, handle: viser.SceneNodeHandle) -> None:
         """Let the user grab the element's own scene node (once per handle)."""
         if el.drag is None or self.on_drag is None or id(handle) in self._bound:
             return
@@ -115,8 +116,8 @@ class DragControls:
         handle.on_drag(self._node_callback(el.name, el.drag, tuple(el.drag_axes)))
 
     def _node_callback(self, name: str, spec: DragSpec,
-                       axes: tuple[bool, ...]) -> Callable[[Any], None]:
-        def on_drag(event: Any) -> None:
+                       axes: tuple[bool, ...]) -> Callable[[viser.SceneNodeDragEvent], None]:
+        def on_drag(event: viser.SceneNodeDragEvent) -> None:
             self._last_event[name] = time.monotonic()
             pointer = np.asarray(event.end_position, float)
             current = self._positions.get(name)
@@ -151,8 +152,9 @@ class DragControls:
         self.controls[el.name] = handle
         self._keys[el.name] = key
 
-    def _callback(self, name: str, spec: DragSpec) -> Callable[[Any], None]:
-        def on_update(event: Any) -> None:
+    def _callback(self, name: str, spec: DragSpec
+                  ) -> Callable[[viser.TransformControlsEvent], None]:
+        def on_update(event: viser.TransformControlsEvent) -> None:
             self._last_event[name] = time.monotonic()
             assert self.on_drag is not None
             self.on_drag(name, spec, np.asarray(event.target.position, float))

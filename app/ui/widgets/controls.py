@@ -13,6 +13,8 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+import viser
+
 from lessons.core.params import Param
 
 from ..numeric import nice_step
@@ -64,12 +66,12 @@ class Control:
     def __init__(self, param: Param, on_change: OnChange) -> None:
         self.param = param
         self.on_change = on_change
-        self.handles: list[Any] = []
+        self.handles: list[viser.GuiInputHandle] = []
         self._quiet = False
         self._timer: threading.Timer | None = None
 
     @property
-    def handle(self) -> Any:
+    def handle(self) -> viser.GuiInputHandle:
         """The main handle (the one a user or a test types into)."""
         return self.handles[0]
 
@@ -87,15 +89,15 @@ class Control:
         if not self._quiet:
             self.on_change(self.param.name, value)
 
-    def _bind(self, handle: Any, convert: Callable[[Any], Any] = lambda v: v,
-              typed: bool = False) -> Any:
+    def _bind(self, handle: viser.GuiInputHandle, convert: Callable[[Any], Any] = lambda v: v,
+              typed: bool = False) -> viser.GuiInputHandle:
         """Report the handle's changes. A ``typed`` input (number or text box) sends every
         keystroke from the browser, and "0" on the way to "0.5" would be refused and
         reverted under the user's fingers, so browser edits there wait for a pause in
         typing. Assignments from Python (``event.client is None``) apply at once."""
         self.handles.append(handle)
 
-        def on_update(event: Any) -> None:
+        def on_update(event: viser.GuiEvent) -> None:
             if typed and event.client is not None and not self._quiet:
                 self._later(lambda: self._report(convert(handle.value)))
             else:
@@ -122,7 +124,8 @@ class LogControl(Control):
     """A number box (exact value) over a slider on a logarithmic ladder of round values; the
     slider's own index box is hidden by the stylesheet (class ``cbf-log``)."""
 
-    def __init__(self, gui: Any, param: Param, value: float, on_change: OnChange) -> None:
+    def __init__(self, gui: viser.GuiApi, param: Param, value: float,
+                 on_change: OnChange) -> None:
         super().__init__(param, on_change)
         assert param.min is not None and param.max is not None
         self.ladder = log_ladder(param.min, param.max, param.default)
@@ -170,7 +173,8 @@ def _number_step(value: float) -> float:
     return 10.0 ** (math.floor(math.log10(value)) - 1)
 
 
-def build_control(gui: Any, param: Param, value: Any, on_change: OnChange) -> Control:
+def build_control(gui: viser.GuiApi, param: Param, value: Any,
+                  on_change: OnChange) -> Control:
     """The control that fits ``param``'s kind and range, showing ``value``."""
     kind = param.kind
     label, hint = label_for(param), hint_for(param)

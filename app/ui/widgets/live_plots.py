@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import viser
 
 from lessons.core.lesson import Plot
 from lessons.core.records import History
@@ -57,14 +58,14 @@ def _series(plot: Plot) -> tuple[dict[str, Any], ...]:
 class LivePlots:
     """The charts of one lesson, refreshed from its History."""
 
-    def __init__(self, gui: Any, plots: tuple[Plot, ...], duration: float) -> None:
+    def __init__(self, gui: viser.GuiApi, plots: tuple[Plot, ...], duration: float) -> None:
         self.plots = plots
         self.duration = duration
         self.handles = [self._add(gui, p, duration) for p in plots]
         self._last: tuple[int, int] | None = None
 
     @staticmethod
-    def _add(gui: Any, plot: Plot, duration: float) -> Any:
+    def _add(gui: viser.GuiApi, plot: Plot, duration: float) -> viser.GuiUplotHandle:
         empty = tuple(np.zeros(0) for _ in range(len(plot.series) + 3))
         y_scale: dict[str, Any] = {"auto": True}
         if plot.log_y:

@@ -54,7 +54,7 @@ def sweep_arrays(result: SweepResult) -> tuple[np.ndarray, ...]:
 class SweepPanel:
     """Widgets of one lesson's sweep; the session starts the runs and feeds progress back."""
 
-    def __init__(self, gui: Any, lesson: Lesson, on_start: Callable[[], None]) -> None:
+    def __init__(self, gui: viser.GuiApi, lesson: Lesson, on_start: Callable[[], None]) -> None:
         plan = plan_sweep(lesson)
         assert plan is not None
         self.display = lesson.params.by_name[plan.param].display

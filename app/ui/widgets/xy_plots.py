@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import viser
 
 from lessons.core.lesson import XYPlot
 from lessons.core.scene import PALETTE
@@ -58,12 +59,12 @@ def xy_arrays(plot: XYPlot) -> tuple[np.ndarray, ...]:
 class XYPlots:
     """The XY charts of one lesson, refreshed from fresh ``xy_plots()`` results."""
 
-    def __init__(self, gui: Any, plots: Sequence[XYPlot]) -> None:
+    def __init__(self, gui: viser.GuiApi, plots: Sequence[XYPlot]) -> None:
         self.handles = [self._add(gui, p) for p in plots]
         self._styles = [xy_series(p) for p in plots]
 
     @staticmethod
-    def _add(gui: Any, plot: XYPlot) -> Any:
+    def _add(gui: viser.GuiApi, plot: XYPlot) -> viser.GuiUplotHandle:
         opts = chart_options(plot.x_label, plot.y_label)
         return gui.add_uplot(xy_arrays(plot), xy_series(plot), title=plot.title, height=220,
                              scales={"x": {"time": False, "auto": True}, "y": {"auto": True}},
