@@ -114,6 +114,8 @@ def _sphere(el: Sphere, ctx: Context) -> Spec:
 
 
 def _polyline(el: Polyline, ctx: Context) -> Spec:
+    """The whole (downsampled) line as one node, resent when it grows. A lean live trail
+    would split it here: finished chunks as nodes of their own, only the last one live."""
     pts = geo.downsample(el.points)
     if len(pts) < 2:
         segs, visible = _HIDDEN_SEGMENT, False

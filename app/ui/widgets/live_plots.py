@@ -85,7 +85,8 @@ class LivePlots:
                 h.scales = {**h.scales, "x": {"time": False, "range": (0.0, float(duration))}}
 
     def update(self, history: History, bad: np.ndarray) -> bool:
-        """Push new data if the run moved; True if anything was sent."""
+        """Push new data if the run moved; True if anything was sent. (Every chart gets its
+        whole downsampled run each time; a leaner push would send only what changed.)"""
         key = (id(history), len(history))
         if key == self._last:
             return False
