@@ -187,13 +187,13 @@ class Session:
 
     def _refused(self, changes: dict[str, Any], exc: Exception,
                  on_refused: Refused | None) -> None:
-        if isinstance(exc, ParamError) and on_refused is None:
+        invalid = isinstance(exc, ParamError)
+        if on_refused is not None:
+            if not invalid:
+                log.warning("change refused by an error", exc_info=exc)
+            on_refused(exc.message if invalid else f"{type(exc).__name__}: {exc}")
+        elif invalid:
             self.notifier.notify(f"{exc.name}: value refused", exc.message, color="red")
-        elif isinstance(exc, ParamError):
-            on_refused(exc.message)
-        elif on_refused is not None:
-            log.warning("change refused by an error", exc_info=exc)
-            on_refused(f"{type(exc).__name__}: {exc}")
         else:
             self.notifier.fail(exc, "The lesson failed to apply the change")
         self._show_params(changes)

@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from lessons.core.lesson import Lesson
 
-from ..widgets.sweep_panel import SweepPanel
 from .comparison_runs import ComparisonWorker, Trails
 from .sweep_runs import SweepResult, SweepRunner, plan_sweep
+
+if TYPE_CHECKING:  # the jobs only call the panel back; they import no GUI
+    from ..widgets.sweep_panel import SweepPanel
 
 OnError = Callable[[BaseException, str], None]  # (exception, what failed)
 
