@@ -59,6 +59,6 @@ def test_a_server_path_as_recording_reads_nothing(server):
     assert session.lesson.id == HumanReplay.id
     assert session.lesson.p["recording"] == "box_carry.csv"  # the run kept its recording
     said = " ".join(str(n) for n in tab.notifications) + " ".join(
-        f"{t} {b}" for t, b in session.notifications)
+        f"{t} {b}" for t, b in session.notifier.notifications)
     assert "not a known recording" in said
     assert "root:" not in said and "PATH=" not in said and "HOME=" not in said

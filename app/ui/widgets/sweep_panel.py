@@ -15,9 +15,9 @@ import viser
 from lessons.core.lesson import Lesson
 from lessons.core.scene import PALETTE
 
-from .plots import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
+from ..jobs.sweep_runs import SweepPlan, SweepResult, plan_sweep
+from .charts import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
 from .readouts import num
-from .sweep import SweepPlan, SweepResult, plan_sweep
 
 START_LABEL = "Find where it breaks"
 AGAIN_LABEL = "Sweep again"
@@ -54,7 +54,7 @@ def sweep_arrays(result: SweepResult) -> tuple[np.ndarray, ...]:
 class SweepPanel:
     """Widgets of one lesson's sweep; the session starts the runs and feeds progress back."""
 
-    def __init__(self, gui: Any, lesson: Lesson, on_start: Callable[[], None]) -> None:
+    def __init__(self, gui: viser.GuiApi, lesson: Lesson, on_start: Callable[[], None]) -> None:
         plan = plan_sweep(lesson)
         assert plan is not None
         self.display = lesson.params.by_name[plan.param].display
