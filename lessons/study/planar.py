@@ -1,0 +1,105 @@
+"""Guides for lessons 1 (phase plane) and 2 (2-D disk)."""
+
+from __future__ import annotations
+
+from ..disk_2d import Disk2D
+from ..phase_plane import PhasePlane
+from .model import MM_BANDS, Exercise, Guide, Notice, Outcome, band, choice, table
+
+
+def _phase_margin(gamma: float) -> float:
+    lesson = PhasePlane(gamma=gamma)
+    lesson.run()
+    return lesson.metrics()["margin_to_p_min"]
+
+
+def _closer_gamma(prediction: str) -> Outcome:
+    rows = [(g, 1e3 * _phase_margin(g)) for g in (1.0, 25.0)]
+    truth = "γ = 25" if rows[1][1] < rows[0][1] else "γ = 1"
+    return choice(prediction, truth, table(rows, ("γ [1/s]", "closest to p_m [mm]")))
+
+
+def _p_d_moves(prediction: str) -> Outcome:
+    before, after = (PhasePlane(u_max=u).braking_points()[1] for u in (5.0, 1.0))
+    truth = "away from p_m" if after > before else "toward p_m"
+    detail = (f"p_d = p_m + v_m²/(2u_M): {before:.3g} m with u_M = 5 m/s², {after:.3g} m with "
+              "u_M = 1 m/s² — a weaker push needs a longer run-up to stop in time.")
+    return choice(prediction, truth, detail)
+
+
+def _phase_margin_mm(prediction: str) -> Outcome:
+    margin = 1e3 * _phase_margin(5.0)
+    truth = band(margin)
+    return choice(prediction, truth, f"At γ = 5 the cart stops {margin:.3g} mm short of "
+                  "p_m = −1 m: near the wall h decays like e^(−γt), so every extra unit of γ "
+                  "brings it closer, but it never arrives.")
+
+
+PHASE_PLANE = Guide(
+    notices=(
+        Notice("The safe set is not the box of bounds: near p_M while still moving right, no "
+               "input within u_m can stop the cart in time. Its corners are the braking "
+               "parabolas through p_D and p_d.", "Fig. 2, eq. (5)", "u_min, u_max"),
+        Notice("A larger γ lets the state run closer to the boundary before the filter acts; "
+               "a small γ brakes early and far from it. The three trails are whole runs at "
+               "γ = 1, 5, 25.", "Fig. 3", "gamma"),
+        Notice("Each of h₁…h₄ has relative degree one: the input appears in its derivative, "
+               "so each becomes one row a·u ≥ b of the QP, and the filter changes u_des only "
+               "when a row would be violated.", "eqs. (2)–(3), (5)", "Live QP panel"),
+    ),
+    exercises=(
+        Exercise("closer", "The nominal input pushes the cart left (u_des = −1 m/s²). Which run "
+                 "gets closer to the lower wall p_m: γ = 1 or γ = 25?", "Fig. 3", "choice",
+                 _closer_gamma, choices=("γ = 1", "γ = 25")),
+        Exercise("p_d", "Lower u_M from 5 to 1 m/s². Does the point p_d, where the lower-left "
+                 "braking parabola meets v_m, move toward p_m or away from it?", "Fig. 2",
+                 "choice", _p_d_moves, choices=("toward p_m", "away from p_m")),
+        Exercise("margin", "At γ = 5, how far short of p_m does the cart come to rest?",
+                 "Fig. 3", "choice", _phase_margin_mm, choices=MM_BANDS),
+    ),
+)
+
+
+def _form_distance(prediction: str) -> Outcome:
+    rows = []
+    for form in ("squared", "distance"):
+        lesson = Disk2D(barrier=form, gamma=1.0)
+        lesson.run()
+        rows.append((form, lesson.metrics()["dist_min"]))
+    truth = "squared (eq. 6)" if rows[0][1] > rows[1][1] else "plain distance"
+    detail = (table(rows, ("barrier", "closest distance [m]")) + "\n\nAt the same γ the squared "
+              "form allows ṙ ≥ −γ(r − R)(r + R)/(2r), a slower approach than the distance "
+              "form's ṙ ≥ −γ(r − R) for every r > R: it is the more cautious one.")
+    return choice(prediction, truth, detail)
+
+
+def _gamma_distance(prediction: str) -> Outcome:
+    rows = []
+    for g in (1.0, 2.0):
+        lesson = Disk2D(gamma=g)
+        lesson.run()
+        rows.append((g, lesson.metrics()["dist_min"]))
+    truth = "it shrinks" if rows[1][1] < rows[0][1] else "it grows"
+    return choice(prediction, truth, table(rows, ("γ [1/s]", "closest distance [m]")))
+
+
+DISK_2D = Guide(
+    notices=(
+        Notice("The filter is a projection: with one barrier row, u* is u_des moved onto the "
+               "half-plane of inputs that keep ḣ ≥ −γh, clipped to the input box. The inset "
+               "draws it in control space.", "eqs. (7)–(8)", "drag the obstacle"),
+        Notice("Smaller γ keeps a wider berth; larger γ skims the disk. h stays positive in "
+               "every run.", "Figs. 4–5", "gamma"),
+        Notice("The barrier's form matters at equal γ: the squared clearance of eq. (6) slows "
+               "the approach more than the plain distance does.", "eq. (6)", "barrier"),
+    ),
+    exercises=(
+        Exercise("form", "At γ = 1, which barrier keeps the point farther from the disk: the "
+                 "squared clearance of eq. (6) or the plain distance ‖x − x_obs‖ − R?",
+                 "eq. (6)", "choice", _form_distance,
+                 choices=("squared (eq. 6)", "plain distance")),
+        Exercise("gamma", "Double γ from 1 to 2. Does the closest distance to the disk grow or "
+                 "shrink?", "Fig. 4", "choice", _gamma_distance,
+                 choices=("it grows", "it shrinks")),
+    ),
+)

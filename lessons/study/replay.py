@@ -1,0 +1,47 @@
+"""The guide for lesson 5 (a cobot and a replayed person)."""
+
+from __future__ import annotations
+
+from ..human_replay import HumanReplay
+from .model import Exercise, Guide, Notice, Outcome, choice, table
+
+
+def _metrics(**values: object) -> dict[str, float]:
+    lesson = HumanReplay(**values)
+    lesson.run()
+    return lesson.metrics()
+
+
+def _predictor(prediction: str) -> Outcome:
+    rows = [(on, _metrics(delay=0.15, predictor=on)["d_min"]) for on in (True, False)]
+    truth = "it collides" if rows[1][1] < 0 else "it stays clear"
+    return choice(prediction, truth, table(rows, ("predictor", "smallest distance [m]"))
+                  + "\n\nWithout the predictor the filter reasons about where robot and box "
+                  "were 0.15 s ago, and its commands land too late.")
+
+
+def _clearance(prediction: str) -> Outcome:
+    rows = [(g, _metrics(gamma=g)["clearance_mean"]) for g in (1.0, 10.0)]
+    truth = "γ = 1" if rows[0][1] > rows[1][1] else "γ = 10"
+    return choice(prediction, truth, table(rows, ("γ [1/s]", "mean clearance [m]"))
+                  + "\n\nAs in every lesson, a lower γ is more conservative (Fig. 13).")
+
+
+HUMAN_REPLAY = Guide(
+    notices=(
+        Notice("The barrier h(d, ḋ) asks for more room while the box approaches: the braking "
+               "distance ḋ²/(2a_max) is added to the distance it needs.", "eq. (17), Fig. 12",
+               "a_max"),
+        Notice("Lower γ keeps more distance from the box over the whole replay.", "Fig. 13",
+               "gamma"),
+        Notice("The robot executes commands τ late; the predictor evaluates the barrier where "
+               "robot and box will be when the command lands.", "Fig. 14", "predictor, delay"),
+    ),
+    exercises=(
+        Exercise("predictor", "Set the actuation delay to 0.15 s and turn the predictor off. "
+                 "Does the arm stay clear of the box?", "Fig. 14", "choice", _predictor,
+                 choices=("it stays clear", "it collides")),
+        Exercise("clearance", "Which γ keeps the arm farther from the box on average: 1 or "
+                 "10?", "Fig. 13", "choice", _clearance, choices=("γ = 1", "γ = 10")),
+    ),
+)

@@ -1,0 +1,75 @@
+"""Guided study: every exercise's answer is computed by its lesson, and the answers the lesson
+texts and the article promise come out (a prediction is judged against those numbers)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from lessons import REGISTRY
+from lessons.study import GUIDES, PredictionError, check
+
+# What the article and the lesson texts claim; a check that disagrees is a wrong text or a
+# broken lesson.
+EXPECTED = {
+    ("phase-plane", "closer"): "γ = 25",
+    ("phase-plane", "p_d"): "away from p_m",
+    ("phase-plane", "margin"): "0.03–0.3 mm",
+    ("disk-2d", "form"): "squared (eq. 6)",
+    ("disk-2d", "gamma"): "it shrinks",
+    ("puma-wrist", "gap"): "less than 0.03 mm",
+    ("puma-wrist", "joints"): "joints 1–3",
+    ("energy-cbf", "energy"): "it stays clear",
+    ("human-replay", "predictor"): "it collides",
+    ("human-replay", "clearance"): "γ = 1",
+}
+CHEAP = [k for k in EXPECTED if k[0] not in ("human-replay",)]
+
+
+def test_every_lesson_has_a_guide_with_notices_and_exercises():
+    assert set(GUIDES) <= set(REGISTRY)
+    for lesson_id, guide in GUIDES.items():
+        params = {p.name for p in REGISTRY[lesson_id].PARAMS}
+        assert 2 <= len(guide.notices) <= 4 and 2 <= len(guide.exercises) <= 3
+        for n in guide.notices:
+            assert n.cite and n.text and n.control
+            named = [c.strip() for c in n.control.split(",")]
+            assert all(c in params or " " in c or c[0].isupper() for c in named), n.control
+        for e in guide.exercises:
+            assert e.kind in ("choice", "number") and e.cite and e.prompt.endswith("?")
+            assert (e.kind == "choice") == bool(e.choices)
+
+
+@pytest.mark.parametrize("key", CHEAP)
+def test_choice_answers_are_what_the_texts_claim(key):
+    lesson_id, exercise_id = key
+    right = check(lesson_id, exercise_id, EXPECTED[key])
+    assert right.correct and right.answer == EXPECTED[key] and right.detail
+    other = next(c for c in GUIDES[lesson_id].exercise(exercise_id).choices
+                 if c != EXPECTED[key])
+    wrong = check(lesson_id, exercise_id, other)
+    assert not wrong.correct and wrong.answer == EXPECTED[key]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", [k for k in EXPECTED if k not in CHEAP])
+def test_replay_answers_are_what_the_texts_claim(key):
+    lesson_id, exercise_id = key
+    assert check(lesson_id, exercise_id, EXPECTED[key]).correct
+
+
+def test_the_kinematic_filter_breaks_where_the_article_says():
+    """Fig. 8: γ = 2 holds, γ = 5 collides on the dynamic arm (3 is not decisive)."""
+    ok = check("energy-cbf", "breaks", 5)
+    assert ok.correct and "and 5 1/s" in ok.answer
+    assert not check("energy-cbf", "breaks", 2).correct
+    assert not check("energy-cbf", "breaks", 20).correct
+
+
+@pytest.mark.parametrize("bad", ["", "maybe", None, math.nan, math.inf, True, [1], 1e9])
+def test_predictions_from_a_browser_are_validated(bad):
+    exercises = [GUIDES["disk-2d"].exercise("form"), GUIDES["energy-cbf"].exercise("breaks")]
+    for e in exercises:
+        with pytest.raises(PredictionError):
+            e.parse(bad)
