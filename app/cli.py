@@ -49,6 +49,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="metric column(s) to print (default: all)")
     s.add_argument("--out", type=Path, help="also write the table as CSV or JSON")
     s.add_argument("--workers", type=int, default=None, help="parallel processes")
+    s = sub.add_parser("export", help="write one run as a self-contained HTML replay that "
+                       "opens offline in a browser")
+    s.add_argument("lesson")
+    s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    s.add_argument("--out", type=Path, required=True, help="the HTML file to write")
+    s.add_argument("--fps", type=float, default=20.0, help="replay frames per simulated second")
     s = sub.add_parser("figures", help="regenerate the article's simulated figures (PNG + SVG)")
     s.add_argument("--out", type=Path, default=Path("figures"),
                    help="output directory (default figures/)")
@@ -70,6 +76,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _sweep(args)
         if command == "figures":
             return _figures(args.out)
+        if command == "export":
+            return _export(args)
     except ParamError as err:
         print(f"cbf-lab: bad parameter {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -116,6 +124,19 @@ def _figures(out: Path) -> int:
         print(f"skipped {fig}: {why}", file=sys.stderr)
     print(f"wrote {len(report.written)} files to {out} in {report.seconds:.1f} s",
           file=sys.stderr)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from .export import replay_html  # viser is only imported when a replay is wanted
+
+    values = _values(args.lesson, args.set)
+    if not 1.0 <= args.fps <= 60.0:
+        raise ParamError("--fps", f"{args.fps:g} is out of range; allowed: 1 to 60")
+    page = replay_html(REGISTRY[args.lesson], values, fps=args.fps)
+    args.out.write_text(page, encoding="utf-8")
+    print(f"wrote {args.out} ({len(page) / 2**20:.1f} MiB); open it in a browser, no server "
+          "needed", file=sys.stderr)
     return 0
 
 
