@@ -8,6 +8,10 @@ captured and replayed twice: through ``SafetyFilter.solve`` (exact shortcut firs
 when needed) and straight into the reused clarabel solver (every step a real QP). Medians and
 p99 in µs. The article reports ~19 µs per QP (C++, i7-9700K). Machines here are noisy: compare
 numbers within one run.
+
+Then the comparison table (``qp_table.py``): the same lessons' QPs recorded and replayed through
+the filter, its clarabel path, quadprog, daqp and OSQP, with errors against the exact optimum
+and the ratios the filter is held to (skip with ``--no-table``; needs the ``bench`` extra).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from lessons import REGISTRY  # noqa: E402
 from lessons.core.params import ParamSet  # noqa: E402
@@ -94,12 +99,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("lessons", nargs="*", default=list(REGISTRY))
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--no-table", action="store_true", help="skip the solver comparison")
     args = ap.parse_args()
     print(f"CBF Lab benchmark, python {sys.version.split()[0]}, article QP figure: ~19 µs")
     for lesson_id in args.lessons:
         bench_lesson(lesson_id, args.set)
         for extra in VARIANTS.get(lesson_id, []) if not args.set else []:
             bench_lesson(lesson_id, extra)
+    if not args.no_table:
+        from qp_record import RUNS, record
+        from qp_table import print_table
+
+        runs = [(lid, ass + args.set) for lid, ass in RUNS if lid in args.lessons]
+        print_table([record(lid, ass) for lid, ass in runs])
 
 
 if __name__ == "__main__":
