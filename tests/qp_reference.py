@@ -37,3 +37,77 @@ def solve_qp_enumerate(H: np.ndarray, r: np.ndarray, C: np.ndarray, d: np.ndarra
 def box_rows(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = len(lo)
     return np.vstack([np.eye(m), -np.eye(m)]), np.concatenate([lo, -hi])
+
+
+def solve_qp_oracle(H: np.ndarray, r: np.ndarray, C: np.ndarray, d: np.ndarray):
+    """min ½(u-r)ᵀH(u-r) s.t. C u >= d by quadprog (Goldfarb-Idnani dual active set), its
+    active set then solved as a KKT system and checked. None when quadprog finds the
+    constraints inconsistent. Independent of the product (which uses clarabel)."""
+    import quadprog
+
+    H = 0.5 * (H + H.T)
+    try:
+        x, _, _, _, _, iact = quadprog.solve_qp(H, H @ r, C.T.copy(), d.copy())
+    except ValueError:
+        return None
+    act = iact[iact > 0] - 1
+    if len(act) == 0:
+        return x
+    m = len(r)
+    Ca = C[act]
+    K = np.block([[H, -Ca.T], [Ca, np.zeros((len(act), len(act)))]])
+    try:
+        sol = np.linalg.solve(K, np.concatenate([H @ r, d[act]]))
+    except np.linalg.LinAlgError:
+        return x
+    u, lam = sol[:m], sol[m:]
+    if (lam >= -1e-9).all() and (C @ u - d >= -1e-9 * (1 + np.abs(d))).all():
+        return u
+    return x
+
+
+def feasibility_margin(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """max t such that some u in the box meets every unit-normal row with margin t
+    (t < 0: infeasible by that distance). Rows with no gradient count as b <= 0."""
+    from scipy.optimize import linprog
+
+    m = A.shape[1]
+    norms = np.linalg.norm(A, axis=1)
+    keep = norms > 1e-9
+    flat = ~keep
+    if flat.any() and (b[flat] > 0).any():
+        return -float(b[flat].max())
+    An, bn = A[keep] / norms[keep, None], b[keep] / norms[keep]
+    if len(bn) == 0:
+        return np.inf
+    c = np.zeros(m + 1)
+    c[-1] = -1.0  # maximise t
+    A_ub = np.hstack([-An, np.ones((len(bn), 1))])  # t - An u <= -bn
+    res = linprog(c, A_ub=A_ub, b_ub=-bn, bounds=[*zip(lo, hi, strict=True), (-1e3, 1e3)],
+                  method="highs")
+    return float(res.x[-1]) if res.status == 0 else -np.inf
+
+
+def fallback_reference(H, r, A, b, lo, hi, rho=1e6):
+    """The filter's documented fallback, solved independently: unit-normal rows with slacks
+    s >= 0 at penalty ½ρ‖s‖², hard box; rows with no gradient left out."""
+    import quadprog
+
+    m = len(r)
+    norms = np.linalg.norm(A, axis=1)
+    keep = norms > 1e-9
+    An, bn = A[keep] / norms[keep, None], b[keep] / norms[keep]
+    k = len(bn)
+    n = m + k
+    P = np.zeros((n, n))
+    P[:m, :m] = 0.5 * (H + H.T)
+    P[m:, m:] = rho * np.eye(k)
+    q = np.concatenate([P[:m, :m] @ r, np.zeros(k)])
+    C = np.zeros((2 * k + 2 * m, n))
+    C[:k, :m], C[:k, m:] = An, np.eye(k)
+    C[k:2 * k, m:] = np.eye(k)
+    C[2 * k:2 * k + m, :m] = np.eye(m)
+    C[2 * k + m:, :m] = -np.eye(m)
+    d = np.concatenate([bn, np.zeros(k), lo, -hi])
+    x = quadprog.solve_qp(P, q, C.T.copy(), d)[0]
+    return x[:m]
