@@ -61,8 +61,6 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
-from .qp_exact import DUAL_TOL, FEAS_TOL, fallback_on_set
-
 SHORTCUT = "shortcut"
 SOLVED = "solved"
 INFEASIBLE = "infeasible"
@@ -70,14 +68,17 @@ INVALID = "invalid"
 UNCERTIFIED = "uncertified"  # clarabel's answer, applied, but its optimality could not be checked
 STATUSES = (SHORTCUT, SOLVED, INFEASIBLE, INVALID, UNCERTIFIED)
 
-_FEAS_TOL = FEAS_TOL
+_FEAS_TOL = 1e-9  # relative primal tolerance: C u - d >= -_FEAS_TOL (1 + |d|) "holds"
+DUAL_TOL = 1e-9  # relative multiplier tolerance: λ >= -DUAL_TOL (1 + max |λ|)
 _SLACK_WEIGHT = 1e6
 _ROUNDOFF_VIOLATION = 1e-7
-_MAX_ROUNDS = 6  # working-set rounds before clarabel gets every constraint at once
+_MAX_ROUNDS = 6
+_DUAL_TOL_IPM = 1e-6  # working-set rounds before clarabel gets every constraint at once
 _OK_STATUSES = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 _DUAL_INF = (clarabel.SolverStatus.DualInfeasible, clarabel.SolverStatus.AlmostDualInfeasible)
 _PRIMAL_INF = (clarabel.SolverStatus.PrimalInfeasible,
                clarabel.SolverStatus.AlmostPrimalInfeasible)
+_INFEASIBLE = object()  # marker: infeasibility proven
 
 
 @dataclass
@@ -169,10 +170,12 @@ class ClarabelQP:
 
 
 def _dual_qp(w: int) -> ClarabelQP:
-    """min ½λᵀGλ - cᵀλ over λ >= 0 (as -λ + s = 0, s >= 0): only G and c change."""
+    """min ½λᵀGλ - cᵀλ over λ >= 0 (as -λ + s = 0, s >= 0): only G and c change. clarabel
+    only has to tell the active constraints apart (the polish makes the answer exact), so
+    1e-6 is enough; a wrong call costs a polish that fails, never a wrong answer."""
     eye = np.eye(w, dtype=bool)
     return ClarabelQP(np.ones((w, w), bool), eye, [clarabel.NonnegativeConeT(w)],
-                      P0=np.eye(w), A0=-np.eye(w), b0=np.zeros(w))
+                      tol=_DUAL_TOL_IPM, P0=np.eye(w), A0=-np.eye(w), b0=np.zeros(w))
 
 
 class SafetyFilter:
@@ -195,7 +198,13 @@ class SafetyFilter:
         self._Winv_col = (1.0 / self.W)[:, None]
         self._Pinv: np.ndarray | None = None  # per solve, general H only
         self._warm = np.zeros(0, int)  # constraints active at the last stage-2/clarabel answer
-        self._fb_warm: tuple | None = None  # (rows violated, lower, upper) of the last fallback
+        self._hint: np.ndarray | None = None
+        self._was_infeasible = self._prev_infeasible = False
+        self._fb_warm = np.zeros(0, int)  # constraints active at the last fallback answer
+        self._Cr = self._C.copy()  # the fallback's layout: unit-normal rows, then the box
+        self._dr = np.zeros(n_con)
+        self._reg = np.zeros(n_con)
+        self._reg[:k] = 1.0 / _SLACK_WEIGHT
         self._duals: dict[int, ClarabelQP] = {}
         self._primals: dict[tuple[int, bool], ClarabelQP] = {}
         self._relaxed: dict[tuple[int, bool], ClarabelQP] = {}
@@ -229,39 +238,77 @@ class SafetyFilter:
         u_ref = np.asarray(u_ref, float).reshape(m)
         A = np.asarray(A, float).reshape(k, m)
         b = np.asarray(b, float).reshape(k)
-        u0 = u_ref.clip(self.lo, self.hi) if H is None else u_ref
-        margin = A @ u0 - b
-        # Any NaN/inf in u_ref, A or b reaches u_ref or the margins (inf·0 is NaN): one check.
-        if not math.isfinite(float(margin.sum() + u_ref.sum())) or (
-                H is not None and not math.isfinite(float(H.sum()))):
+        general = H is not None
+        C, d = self._C, self._d
+        self._prev_infeasible, self._was_infeasible = self._was_infeasible, False
+        if use_shortcut:
+            u0 = u_ref if general else u_ref.clip(self.lo, self.hi)
+            margin = A @ u0 - b
+            finite = math.isfinite(float(margin.sum() + u_ref.sum()))
+        else:
+            C[:k] = A
+            d[:k] = b
+            gap = C @ u_ref - d
+            finite = math.isfinite(float(gap.sum()))
+        # Any NaN/inf in u_ref, A or b reaches the sum (inf·0 is NaN): one check.
+        if not finite or (general and not math.isfinite(float(H.sum()))):
             u = np.clip(np.zeros(m), self.lo, self.hi)
             return FilterResult(u, INVALID, np.zeros(k), np.zeros(k), _us(t0))
-        general = H is not None
-        easy = use_shortcut and (not general or self._in_box(u_ref))
-        if easy and self._holds(margin, b):
-            return FilterResult(u0, SHORTCUT, margin, b, _us(t0))  # stage 0
         self._iters = 0
         if general:
             P = 0.5 * (H + H.T)
             self._Pinv = None
         else:
             P = None
-        if easy:
-            found = self._project(u_ref, u0, margin, A, b, P)  # stage 1
-            if found is not None:
-                return FilterResult(found[0], SHORTCUT, found[1], b, _us(t0))
-        # One layout for everything below: C = [A; I; -I], d = [b; lo; -hi], gap = C u_ref - d.
-        C, d = self._C, self._d
-        C[:k] = A
-        d[:k] = b
+        if use_shortcut:
+            easy = not general or self._in_box(u_ref)
+            if easy and self._holds(margin, b):
+                return FilterResult(u0, SHORTCUT, margin, b, _us(t0))  # stage 0
+            if m == 1:  # the feasible set is an interval: its clip is the optimum
+                u = self._interval(u_ref, A, b)
+                if u is None:
+                    u, status = self._fallback(u_ref, A, b, P)
+                    return FilterResult(u, status, A @ u - b, b, _us(t0), self._iters)
+                margin = A @ u - b
+                if self._holds(margin, b):
+                    return FilterResult(u, SHORTCUT, margin, b, _us(t0))
+            if easy:
+                found = self._project_one(u_ref, u0, margin, A, b, P)  # stage 1
+                if found is not None:
+                    return FilterResult(found[0], SHORTCUT, found[1], b, _us(t0))
+            # One layout from here on: C = [A; I; -I], d = [b; lo; -hi], gap = C u_ref - d.
+            C[:k] = A
+            d[:k] = b
+            gap = C @ u_ref - d
         tol = _FEAS_TOL * (1.0 + np.abs(d))
-        gap = C @ u_ref - d
-        if use_shortcut and self._warm.size:  # stage 2
-            u = self._certify(self._warm, u_ref, P, tol, gap)
-            if u is not None:
-                return FilterResult(u, SHORTCUT, A @ u - b, b, _us(t0))
+        self._hint = None
+        if use_shortcut:
+            if self._warm.size:  # stage 2
+                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None))
+                if u is not None:
+                    return FilterResult(u, SHORTCUT, A @ u - b, b, _us(t0))
+            if easy:
+                found = self._project_rest(u_ref, gap, A, b, P, tol)  # stage 1, other rows
+                if found is not None:
+                    return FilterResult(found[0], SHORTCUT, found[1], b, _us(t0))
         u, status = self._solve_qp(u_ref, A, b, P, tol, gap)
         return FilterResult(u, status, A @ u - b, b, _us(t0), self._iters)
+
+    def _interval(self, u_ref, A, b) -> np.ndarray | None:
+        """m = 1: every row bounds u from one side. The clip of u_ref to the intersection, or
+        None when the interval is empty (the step is infeasible)."""
+        lo, hi = float(self.lo[0]), float(self.hi[0])
+        for a, bi in zip(A[:, 0].tolist(), b.tolist(), strict=True):
+            if a > 0.0:
+                lo = max(lo, bi / a)
+            elif a < 0.0:
+                hi = min(hi, bi / a)
+            elif bi > _FEAS_TOL * (1.0 + abs(bi)):
+                return None
+        if lo > hi + _FEAS_TOL * (1.0 + abs(hi)):
+            return None
+        r = float(u_ref[0])
+        return np.array([min(max(r, lo), hi) if lo <= hi else hi])
 
     # -- helpers ----------------------------------------------------------------------------
     def _hinv(self, M: np.ndarray, P: np.ndarray | None) -> np.ndarray:
@@ -282,23 +329,34 @@ class SafetyFilter:
             return True
         return bool((margin >= -_FEAS_TOL * (1.0 + np.abs(b))).all())
 
-    def _certify(self, S, u_ref, P, tol, gap):
-        """The KKT point with the constraints S held with equality, if certified, else None."""
-        C = self._C
+    def _certify(self, S, u_ref, P, lay):
+        """The KKT point with the constraints S held with equality, if certified, else None.
+        ``lay`` = (C, d, tol, gap, reg): the constraint layout, its tolerances, C u_ref - d, and
+        the fallback's ρ⁻¹ on the row multipliers (None for the QP itself). When the point is
+        computed but violates constraints, they are kept in ``self._hint`` for clarabel."""
+        C, d, tol, gap, reg = lay
         C_S = C[S]
         X = self._hinv(C_S.T, P)
-        lam = _small_solve(C_S @ X, -gap[S])
+        G = C_S @ X
+        if reg is not None:
+            G.flat[::len(S) + 1] += reg[S]
+        lam = _small_solve(G, -gap[S])
         if lam is None or float(lam.min()) < -DUAL_TOL * (1.0 + float(np.abs(lam).max())):
             return None
         u = u_ref + X @ lam
-        if ((C @ u - self._d) >= -tol).all():
+        g = C @ u - d
+        if reg is not None:
+            g[S] += reg[S] * lam
+        bad = g < -tol
+        if not bad.any():
             return u.clip(self.lo, self.hi)
+        self._hint = bad
         return None
 
     # -- stages -----------------------------------------------------------------------------
-    def _project(self, u_ref, u0, margin, A, b, P) -> tuple[np.ndarray, np.ndarray] | None:
-        """Stage 1: (u, A u - b) for the projection of u_ref onto the most violated row, else
-        onto any other violated row, when it meets the box and every row; else None."""
+    def _project_one(self, u_ref, u0, margin, A, b, P) -> tuple[np.ndarray, np.ndarray] | None:
+        """Stage 1: (u, A u - b) for the projection of u_ref onto the most violated row, when
+        it meets the box and every row; else None."""
         viol = b - A @ u_ref if u0 is not u_ref else -margin
         i = int(viol.argmax())
         a = A[i]
@@ -310,87 +368,127 @@ class SafetyFilter:
                 m1 = A @ u1 - b
                 if self._holds(m1, b):
                     return u1, m1
-        rows = np.flatnonzero(viol > 0.0)
+        return None
+
+    def _project_rest(self, u_ref, gap, A, b, P, tol) -> tuple[np.ndarray, np.ndarray] | None:
+        """Stage 1 for the other violated rows, all at once."""
+        rows = np.flatnonzero(gap[:self.k] < 0.0)
         if rows.size < 2:
             return None
-        X = self._hinv(A[rows].T, P)  # m × |rows|, all at once
+        X = self._hinv(A[rows].T, P)  # m × |rows|
         denom = (A[rows] * X.T).sum(1)
         if not bool((denom > 1e-14).all()):
             return None
-        U = u_ref[:, None] + X * (viol[rows] / denom)
+        U = u_ref[:, None] - X * (gap[rows] / denom)
         ok = ((U - self._lo_tol[:, None] >= 0.0) & (U - self._hi_tol[:, None] <= 0.0)).all(0)
         if not ok.any():
             return None
         U = U[:, ok]
         M = A @ U - b[:, None]
-        fine = (M + _FEAS_TOL * (1.0 + np.abs(b))[:, None] >= 0.0).all(0)
+        fine = (M + tol[:self.k, None] >= 0.0).all(0)
         if not fine.any():
             return None
         j = int(fine.argmax())
         return U[:, j], M[:, j]
 
     def _solve_qp(self, u_ref, A, b, P, tol, gap) -> tuple[np.ndarray, str]:
-        C, d = self._C, self._d
-        # A row that no input in the box meets proves the step infeasible: no QP needed.
-        a_max = A @ self._mid + np.abs(A) @ self._rad - b
-        if float(a_max.min()) < 0.0 and (a_max < -tol[:self.k]).any():
+        lay = (self._C, self._d, tol, gap, None)
+        if self._prev_infeasible and self._row_impossible(A, b, tol):
+            return self._fallback(u_ref, A, b, P)  # the last step was infeasible, so is this
+        found = self._working_set(u_ref, P, lay, self._warm, A, b)
+        if found is _INFEASIBLE:
             return self._fallback(u_ref, A, b, P)
+        if found is not None:
+            self._warm = found[1]
+            return found[0], SOLVED
+        return self._rescue(u_ref, A, b, P, tol)
+
+    def _working_set(self, u_ref, P, lay, warm, A, b):
+        """clarabel on the dual of the problem restricted to a working set W, polished and
+        certified; constraints the answer violates join W for another round. Returns (u, S)
+        with S the certified active set, ``_INFEASIBLE`` when infeasibility is proven, or None
+        when clarabel or the certificate fails."""
+        C, d, tol, gap, reg = lay
         want = gap < -tol
-        if self._warm.size:
-            want[self._warm] = True
+        if self._hint is not None:  # what the warm active set's answer violated
+            want |= self._hint
+            self._hint = None
+        if warm.size:
+            want[warm] = True
         W = np.flatnonzero(want)
-        if W.size == 0:  # u_ref meets everything (only when asked to skip the shortcuts)
-            W = self._all_idx
+        if W.size == 0:  # u_ref meets everything (only when asked to skip the shortcuts):
+            W = np.array([int(gap.argmin())])  # clarabel still decides, on the tightest one
+        checked = reg is not None or self._prev_infeasible
         for _ in range(_MAX_ROUNDS):
             C_W = C[W]
             X = self._hinv(C_W.T, P)
             G = C_W @ X
+            if reg is not None:
+                G.flat[::W.size + 1] += reg[W]
             gW = gap[W]  # = C_W u_ref - d_W, the dual's linear term
             dual = self._duals.get(W.size)
             if dual is None:
                 dual = self._duals[W.size] = _dual_qp(W.size)
-            sol = dual.solve(P=G, q=gW)
+            # Jacobi scaling (each constraint to unit P⁻¹-norm) saves ~2 iterations; a row with
+            # no gradient keeps scale 1 (it is infeasible or irrelevant, and clarabel says so).
+            dg = np.sqrt(G.diagonal())
+            dg[dg < 1e-150] = 1.0
+            sol = dual.solve(P=G / np.outer(dg, dg), q=gW / dg)
             self._iters += sol.iterations
             status = sol.status
             if status not in _OK_STATUSES:
-                if status in _DUAL_INF and _farkas(np.array(sol.x), C_W, d[W], self.lo, self.hi):
-                    return self._fallback(u_ref, A, b, P)
-                break
+                if status in _DUAL_INF and reg is None and _farkas(
+                        np.array(sol.x) / dg, C_W, d[W], self.lo, self.hi):
+                    return _INFEASIBLE
+                return None
             x, z = sol.x, sol.z
             act = [i for i in range(W.size) if x[i] > z[i]]
-            u, used, gap_u = self._polish(act, x, G, gW, X, u_ref, tol)
+            u, used, gap_u = self._polish(act, x, G, gW, X, u_ref, lay, W)
             if u is not None:
-                self._warm = W[used]
-                return u.clip(self.lo, self.hi), SOLVED
+                return u.clip(self.lo, self.hi), W[used]
             if gap_u is None:
-                break
+                return None
+            if not checked:
+                checked = True
+                if self._row_impossible(A, b, tol):
+                    return _INFEASIBLE
             # u violates constraints outside W: they join the working set.
             grow = gap_u < -tol
             grow[W] = True
             W_new = np.flatnonzero(grow)
             if W_new.size == W.size:
-                break
+                return None
             W = W_new
-        return self._rescue(u_ref, A, b, P, tol)
+        return None
 
-    def _polish(self, act, lam, G, gW, X, u_ref, tol):
-        """Certify the KKT point on the active set ``act`` (positions in the working set).
-        Returns (u, act_used, gap) when certified; (None, None, gap) when u violates some
-        constraint (``gap`` = C u - d, for the caller's working set); (None, None, None) when
-        no subset certifies. Degenerate vertices (dependent active rows, |act| > m) shed their
-        smallest multipliers until the system is regular."""
-        C, d = self._C, self._d
+    def _row_impossible(self, A, b, tol) -> bool:
+        """Some row that no input in the box meets: the step is infeasible, no QP needed."""
+        return bool((A @ self._mid + np.abs(A) @ self._rad - b < -tol[:self.k]).any())
+
+    def _polish(self, act, lam, G, gW, X, u_ref, lay, W):
+        """Certify the KKT point on the active set ``act`` (positions in the working set W;
+        G = C_W P⁻¹ C_Wᵀ, plus the fallback's ρ⁻¹ on rows). Returns (u, act_used, gap) when
+        certified; (None, None, gap) when u violates some constraint (``gap`` = C u - d, for
+        the caller's working set); (None, None, None) when no subset certifies. Degenerate
+        vertices (dependent active rows, |act| > m) shed their smallest multipliers until
+        the system is regular."""
+        C, d, tol, _, reg = lay
         order = None
         n = len(act)
         while n >= 0:
             S = act if order is None else order[:n]
+            lam_S = None
             if not S:
                 u = u_ref
             elif len(S) == 1:  # the common case, in plain floats
                 i = S[0]
                 g = float(G[i, i])
                 lam1 = -float(gW[i]) / g if g > 1e-300 else -1.0
-                u = u_ref + X[:, i] * lam1 if lam1 >= -DUAL_TOL * (1.0 + abs(lam1)) else None
+                if lam1 >= -DUAL_TOL * (1.0 + abs(lam1)):
+                    u = u_ref + X[:, i] * lam1
+                    lam_S = lam1
+                else:
+                    u = None
             else:
                 lam_S = _small_solve(G[S][:, S], -gW[S])
                 if lam_S is None or float(lam_S.min()) < -DUAL_TOL * (
@@ -400,6 +498,9 @@ class SafetyFilter:
                     u = u_ref + X[:, S] @ lam_S
             if u is not None:
                 gap_u = C @ u - d
+                if reg is not None and S:
+                    WS = W[S]
+                    gap_u[WS] += reg[WS] * lam_S
                 if (gap_u >= -tol).all():
                     return u, S, gap_u
                 if len(S) == len(act):
@@ -439,7 +540,7 @@ class SafetyFilter:
         X = self._hinv(C_S.T, P)
         gap = C @ u_ref - d
         u, used, _ = self._polish(list(range(S.size)), z[act], C_S @ X, gap[S], X, u_ref,
-                                  tol)
+                                  (C, d, tol, gap, None), S)
         if u is not None:
             self._warm = S[used]
             return u.clip(self.lo, self.hi), SOLVED
@@ -447,37 +548,43 @@ class SafetyFilter:
 
     def _fallback(self, u_ref, A, b, P) -> tuple[np.ndarray, str]:
         """Rows relaxed by slacks measured in input units (each row scaled to a unit normal),
-        so the penalty means the same for every row however small its gradient."""
+        so the penalty means the same for every row however small its gradient. With s = λ/ρ
+        eliminated, this is the QP's own dual plus ρ⁻¹ on the row multipliers, solved by the
+        same working-set path and certificate (rows with no gradient become 0 >= -1)."""
+        k = self.k
         norms = np.sqrt(np.einsum("ij,ij->i", A, A))
-        a_min = A @ self._mid - np.abs(A) @ self._rad
-        R = np.flatnonzero((norms > 1e-9) & (a_min < b))
-        An = A[R] / norms[R, None]
-        bn = b[R] / norms[R]
-        Pm = self._P_diag if P is None else P
-        lo, hi = self.lo, self.hi
-        u = None
-        if self._fb_warm is not None and self._fb_warm[0].size <= R.size:
-            Sw, low, up = self._fb_warm
-            if Sw.size == 0 or Sw.max() < R.size:
-                found = fallback_on_set(Sw, low, up, Pm, u_ref, An, bn, lo, hi, _SLACK_WEIGHT,
-                                        rounds=2)
-                if found is not None:
-                    u, self._fb_warm = found[0], found[1:]
+        keep = norms > 1e-9
+        inv = np.divide(1.0, norms, out=np.zeros(k), where=keep)
+        Cr, dr = self._Cr, self._dr
+        Cr[:k] = A * inv[:, None]
+        dr[:k] = np.where(keep, b * inv, -1.0)
+        dr[k:] = self._d[k:]
+        tol = _FEAS_TOL * (1.0 + np.abs(dr))
+        gap = Cr @ u_ref - dr
+        lay = (Cr, dr, tol, gap, self._reg)
+        self._hint = None
+        u = self._certify(self._fb_warm, u_ref, P, lay) if self._fb_warm.size else None
         if u is None:
-            u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
+            found = self._working_set(u_ref, P, lay, self._fb_warm, A, b)
+            if found is not None:
+                u, self._fb_warm = found
+            else:  # not certified: clarabel's primal answer, applied as it is
+                u = self._fallback_clarabel(u_ref, Cr[:k][keep], dr[:k][keep],
+                                            self._P_diag if P is None else P, P is not None)
         margin = A @ u - b
         # A violation at round-off level is not an infeasible problem: call it solved.
         if (margin >= -_ROUNDOFF_VIOLATION * (1.0 + np.abs(b))).all():
-            self._fb_warm = None
             return u, SOLVED
+        self._was_infeasible = True
         return u, INFEASIBLE
 
     def _fallback_clarabel(self, u_ref, An, bn, Pm, general: bool) -> np.ndarray:
+        """The fallback as a primal QP in (u, t), t = √ρ s, for when the dual path fails
+        (nearly dependent rows under an ill-conditioned H), polished in the primal."""
         m, kr = self.m, len(bn)
         n = m + kr
         key = (kr, general)
         qp = self._relaxed.get(key)
-        sq = math.sqrt(_SLACK_WEIGHT)
         if qp is None:
             P_mask = np.zeros((n, n), bool)
             P_mask[:m, :m] = True
@@ -489,9 +596,10 @@ class SafetyFilter:
             P0 = np.eye(n)
             P0[:m, :m] = Pm
             qp = self._relaxed[key] = ClarabelQP(P_mask, A_mask,
-                                                 [clarabel.NonnegativeConeT(kr + 2 * m)], P0=P0)
+                                                 [clarabel.NonnegativeConeT(kr + 2 * m)],
+                                                 P0=P0)
             fb_A = np.zeros((kr + 2 * m, n))
-            fb_A[:kr, m:] = -np.eye(kr) / sq  # An u + t/√ρ >= bn, t = √ρ s
+            fb_A[:kr, m:] = -np.eye(kr) / math.sqrt(_SLACK_WEIGHT)  # An u + t/√ρ >= bn
             fb_A[kr:kr + m, :m] = np.eye(m)
             fb_A[kr + m:, :m] = -np.eye(m)
             qp.fb = (fb_A, P0, np.zeros(n), np.zeros(kr + 2 * m))  # refreshed in place
@@ -504,23 +612,57 @@ class SafetyFilter:
         bf[kr + m:] = -self.lo
         sol = qp.solve(P=Pf if general else None, q=qf, A=Af, b=bf)
         self._iters += sol.iterations
-        x = np.asarray(sol.x)
+        x = np.array(sol.x)
         if x.shape != (n,) or not np.isfinite(x).all():
             # cannot happen for a non-empty box; keep the promise of a finite u anyway
-            self._fb_warm = None
             return np.clip(u_ref, self.lo, self.hi)
         uc = np.minimum(np.maximum(x[:m], self.lo), self.hi)
-        z, s = np.asarray(sol.z), np.asarray(sol.s)
-        S = np.flatnonzero(bn - An @ uc > 0.0)
-        lower = z[kr + m:] > s[kr + m:]
-        upper = z[kr:kr + m] > s[kr:kr + m]
-        found = fallback_on_set(S, lower, upper, Pm, u_ref, An, bn, self.lo, self.hi,
-                                _SLACK_WEIGHT)
-        if found is None:
-            self._fb_warm = None
-            return uc
-        self._fb_warm = found[1:]
-        return found[0]
+        z, s = np.array(sol.z), np.array(sol.s)
+        u = _penalised_newton(np.flatnonzero(bn - An @ uc > 0.0), z[kr + m:] > s[kr + m:],
+                              z[kr:kr + m] > s[kr:kr + m], Pm, u_ref, An, bn, self.lo,
+                              self.hi, _SLACK_WEIGHT)
+        return uc if u is None else u
+
+
+def _penalised_newton(S: np.ndarray, lower: np.ndarray, upper: np.ndarray, P: np.ndarray,
+                      r: np.ndarray, An: np.ndarray, bn: np.ndarray, lo: np.ndarray,
+                      hi: np.ndarray, rho: float, rounds: int = 8):
+    """The fallback's optimum  min ½(u-r)ᵀP(u-r) + ½ρ Σ max(0, bn_i - An_i u)²  over the box,
+    in the primal, from a guess of the rows S left violated and the box sides held (bool masks
+    ``lower``, ``upper``). The objective is C¹ and piecewise quadratic, so a guess fixes one
+    linear system; the answer is certified when every row in S is violated (or just met), every
+    other row holds, free inputs lie in the box and the gradient pushes each held input
+    outwards. A failed guess is corrected from its own answer (a semismooth Newton step) for a
+    few ``rounds``. Returns u, or None when nothing certifies."""
+    scale = _FEAS_TOL * (1.0 + np.abs(bn))
+    lo_t, hi_t = lo - _FEAS_TOL * (1 + np.abs(lo)), hi + _FEAS_TOL * (1 + np.abs(hi))
+    inS = np.zeros(len(bn), bool)
+    inS[S] = True
+    for _ in range(rounds):
+        A_S = An[inS]
+        M = P + rho * (A_S.T @ A_S)
+        rhs = P @ r + rho * (A_S.T @ bn[inS])
+        fixed = lower | upper
+        u = np.where(lower, lo, np.where(upper, hi, 0.0))
+        free = ~fixed
+        if free.any():
+            try:
+                u[free] = np.linalg.solve(M[np.ix_(free, free)],
+                                          rhs[free] - M[np.ix_(free, fixed)] @ u[fixed])
+            except np.linalg.LinAlgError:
+                return None
+        viol = bn - An @ u  # > 0 where a row stays violated
+        g = M @ u - rhs  # gradient of the penalised objective for this S
+        gtol = 1e-10 * (np.abs(M) @ np.abs(u) + np.abs(rhs))  # its round-off, per component
+        rows_ok = not ((viol[inS] < -scale[inS]).any() or (viol[~inS] > scale[~inS]).any())
+        box_ok = not ((u[free] < lo_t[free]).any() or (u[free] > hi_t[free]).any())
+        sign_ok = not ((g[lower] < -gtol[lower]).any() or (g[upper] > gtol[upper]).any())
+        if rows_ok and box_ok and sign_ok:
+            return np.minimum(np.maximum(u, lo), hi)
+        inS = viol > 0.0
+        lower = (free & (u < lo)) | (lower & (g >= 0.0))
+        upper = (free & (u > hi)) | (upper & (g <= 0.0))
+    return None
 
 
 def _farkas(delta: np.ndarray, C_W: np.ndarray, d_W: np.ndarray, lo: np.ndarray,
