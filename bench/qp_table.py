@@ -1,16 +1,18 @@
 """The filter against the solvers a user would pick instead, on the lessons' own QPs.
 
-    python bench/qp_table.py [--from tests/data/lesson_qps.npz] [--repeat N]
+    python bench/qp_table.py [--from tests/data/lesson_qps.npz]
 
 Every QP a lesson run posed (``qp_record.RUNS``, recorded afresh unless ``--from`` names a
 saved set) is replayed in order through: the filter (exact shortcuts, then clarabel), its
 clarabel path alone (``use_shortcut=False``), and as references quadprog, daqp and OSQP
-(warm-started, eps 1e-8). Each solver gets the lesson's arguments (u_ref, A, b, H, box) and its
-time includes building its own input layout from them. Errors are max |u - u*|∞ against the
-exact optimum (quadprog's active set, solved as a KKT system and checked). "hard" columns are
-over the steps the filter's original shortcut (clip, then one projection) cannot settle,
-infeasible ones excluded; "infeas" is the median over infeasible steps and how many of them the
-solver reported as infeasible. References are bench extras: ``pip install -e '.[bench]'``.
+(warm-started, eps 1e-8). Each solver gets the lesson's arguments (u_ref, A, b, H, box), and
+its time includes building its own input layout from them. Each solver replays the whole
+sequence three times (fresh state each time, solvers taking turns); a QP's time is its fastest
+pass. Errors are max |u - u*|∞ against the exact optimum (quadprog's active set, solved as a
+KKT system and checked). "hard" columns are over the steps that the filter's original shortcut
+(clip, then one projection) cannot settle, infeasible ones excluded; "infeas" is the median
+over infeasible steps, "found" how many of them the solver reported as infeasible. The
+references are bench extras: ``pip install -e '.[bench]'``.
 """
 
 from __future__ import annotations
@@ -170,64 +172,63 @@ def exact_reference(qs: QPSet, i: int, qp: Quadprog):
 
 
 # -- replay -----------------------------------------------------------------------------------
-def _filter_runner(qs: QPSet, use_shortcut: bool):
+def _filter_pass(qs: QPSet, use_shortcut: bool):
+    """One pass over the recording through fresh filters: (u, infeasible, µs, status) per QP."""
     filters = qs.filters()
-
-    def run(i):
+    out = []
+    for i in range(len(qs)):
         u_ref, A, b, H, lo, hi = qs.qp(i)
         f = filters[int(qs.stream[i])]
         f.set_box(lo, hi)
         t0 = time.perf_counter()
         res = f.solve(u_ref, A, b, H=H, use_shortcut=use_shortcut)
         t = time.perf_counter() - t0
-        return res.u, res.status in BAD, t, res.status
+        out.append((res.u, res.status in BAD, t * 1e6, res.status))
+    return out
 
-    return run
 
-
-def _ref_runner(solver):
-    def run(qs, i):
+def _ref_pass(qs: QPSet, cls):
+    solver = cls(qs)  # fresh, so that a warm-started solver starts each pass alike
+    out = []
+    for i in range(len(qs)):
         args = qs.qp(i)
         t0 = time.perf_counter()
         x, infeasible = solver(*args)
-        return x, infeasible, time.perf_counter() - t0, None
-
-    return run
-
-
-def _bind(run, qs):
-    return lambda i: run(qs, i)
+        t = time.perf_counter() - t0
+        out.append((x, infeasible, t * 1e6, None))
+    return out
 
 
-def measure(qs: QPSet, refs=("quadprog", "daqp", "OSQP")) -> dict:
-    """Per solver: times (µs), errors vs the exact optimum, infeasibility flags."""
+def measure(qs: QPSet, refs=("quadprog", "daqp", "OSQP"), passes: int = 3) -> dict:
+    """Per solver: times (µs, per QP the minimum over ``passes`` passes, solvers taking turns
+    pass by pass, so that noise and drift hit all alike), errors vs the exact optimum,
+    infeasibility flags."""
     n = len(qs)
     qp = Quadprog(qs)
     exact = [exact_reference(qs, i, qp) for i in range(n)]
     infeasible = np.array([e is None for e in exact])
     hard = (np.asarray(qs.meta["hard"], bool) if "hard" in qs.meta
             else np.array([not simple_shortcut_settles(qs, i) for i in range(n)]))
-    runners = {"filter": _filter_runner(qs, True), "clarabel path": _filter_runner(qs, False)}
+    runs = {"filter": lambda: _filter_pass(qs, True),
+            "clarabel path": lambda: _filter_pass(qs, False)}
     classes = {"quadprog": Quadprog, "daqp": Daqp, "OSQP": Osqp}
     for name in refs:
         try:
-            solver = classes[name](qs)
+            classes[name](qs)
         except ImportError:
             continue
-        runners[name] = _bind(_ref_runner(solver), qs)
-    out = {}
-    for name in runners:
-        out[name] = {"t": np.zeros(n), "err": np.full(n, np.nan), "inf": np.zeros(n, bool),
-                     "status": [None] * n}
-    for i in range(n):  # interleaved, so that machine drift hits every solver alike
-        for name, run in runners.items():
-            x, inf, t, status = run(i)
+        runs[name] = (lambda c: lambda: _ref_pass(qs, c))(classes[name])
+    out = {name: {"t": np.full(n, np.inf), "err": np.full(n, np.nan),
+                  "inf": np.zeros(n, bool), "status": [None] * n} for name in runs}
+    for _ in range(passes):
+        for name, run in runs.items():
             rec = out[name]
-            rec["t"][i] = t * 1e6
-            rec["inf"][i] = inf
-            rec["status"][i] = status
-            if exact[i] is not None and x is not None:
-                rec["err"][i] = float(np.abs(np.asarray(x) - exact[i]).max())
+            for i, (x, inf, t, status) in enumerate(run()):
+                rec["t"][i] = min(rec["t"][i], t)
+                rec["inf"][i] = inf
+                rec["status"][i] = status
+                if exact[i] is not None and x is not None:
+                    rec["err"][i] = float(np.abs(np.asarray(x) - exact[i]).max())
     return {"solvers": out, "infeasible": infeasible, "hard": hard & ~infeasible, "n": n}
 
 

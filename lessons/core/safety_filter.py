@@ -120,6 +120,7 @@ def _settings(tol: float) -> clarabel.DefaultSettings:
     s.equilibrate_enable = False
     s.iterative_refinement_enable = False
     s.tol_gap_abs = s.tol_gap_rel = s.tol_feas = tol
+    s.max_step_fraction = 0.999  # ~0.7 fewer iterations on these problems, same answers
     return s
 
 
@@ -273,7 +274,8 @@ class SafetyFilter:
                 if self._holds(margin, b):
                     return FilterResult(u, SHORTCUT, margin, b, _us(t0))
             if easy:
-                found = self._project_one(u_ref, u0, margin, A, b, P)  # stage 1
+                found = (self._project_one(u_ref, u0, margin, A, b, P) if general
+                         else self._project_box(u_ref, u0, margin, A, b))  # stage 1
                 if found is not None:
                     return FilterResult(found[0], SHORTCUT, found[1], b, _us(t0))
             # One layout from here on: C = [A; I; -I], d = [b; lo; -hi], gap = C u_ref - d.
@@ -341,7 +343,7 @@ class SafetyFilter:
         if reg is not None:
             G.flat[::len(S) + 1] += reg[S]
         lam = _small_solve(G, -gap[S])
-        if lam is None or float(lam.min()) < -DUAL_TOL * (1.0 + float(np.abs(lam).max())):
+        if lam is None or not _nonnegative(lam):
             return None
         u = u_ref + X @ lam
         g = C @ u - d
@@ -369,6 +371,52 @@ class SafetyFilter:
                 if self._holds(m1, b):
                     return u1, m1
         return None
+
+    def _project_box(self, u_ref, u0, margin, A, b) -> tuple[np.ndarray, np.ndarray] | None:
+        """Stage 1 for a diagonal weight: the exact optimum over the box and the single row
+        most violated at the clipped u_ref, in plain floats. With W diagonal it is
+        u(ν) = clip(u_ref + ν W⁻¹a) for the ν >= 0 at which a·u(ν) = b; a·u(ν) is piecewise
+        linear and nondecreasing, so ν comes from walking its breakpoints. It is the optimum
+        of a relaxation, so when it meets every row it is the optimum."""
+        i = int(margin.argmin())
+        a = A[i].tolist()
+        bi = float(b[i])
+        r, lo, hi, w = u_ref.tolist(), self.lo.tolist(), self.hi.tolist(), self.W.tolist()
+        u = u0.tolist()
+        phi = sum(aj * uj for aj, uj in zip(a, u, strict=True))
+        slope = 0.0
+        events = []
+        for j, aj in enumerate(a):
+            if aj == 0.0:
+                continue
+            dj = aj / w[j]
+            t_in = ((lo[j] if dj > 0 else hi[j]) - r[j]) / dj  # enters the box
+            t_out = ((hi[j] if dj > 0 else lo[j]) - r[j]) / dj  # reaches the far side
+            if t_out <= 0.0:
+                continue  # held at the far side from the start
+            if t_in > 0.0:
+                events.append((t_in, aj * dj))
+            else:
+                slope += aj * dj
+            events.append((t_out, -aj * dj))
+        events.sort()
+        nu = 0.0
+        target = None
+        for t, dslope in events:
+            reach = phi + slope * (t - nu)
+            if reach >= bi and slope > 0.0:
+                target = nu + (bi - phi) / slope
+                break
+            phi, nu = reach, t
+            slope += dslope
+        if target is None:
+            if slope <= 0.0:
+                return None  # the row cannot be met inside the box (found again later)
+            target = nu + (bi - phi) / slope
+        u1 = np.array([min(max(rj + target * aj / wj, lj), hj)
+                       for rj, aj, wj, lj, hj in zip(r, a, w, lo, hi, strict=True)])
+        m1 = A @ u1 - b
+        return (u1, m1) if self._holds(m1, b) else None
 
     def _project_rest(self, u_ref, gap, A, b, P, tol) -> tuple[np.ndarray, np.ndarray] | None:
         """Stage 1 for the other violated rows, all at once."""
@@ -415,7 +463,7 @@ class SafetyFilter:
             self._hint = None
         if warm.size:
             want[warm] = True
-        W = np.flatnonzero(want)
+        W = want.nonzero()[0]
         if W.size == 0:  # u_ref meets everything (only when asked to skip the shortcuts):
             W = np.array([int(gap.argmin())])  # clarabel still decides, on the tightest one
         checked = reg is not None or self._prev_infeasible
@@ -455,7 +503,7 @@ class SafetyFilter:
             # u violates constraints outside W: they join the working set.
             grow = gap_u < -tol
             grow[W] = True
-            W_new = np.flatnonzero(grow)
+            W_new = grow.nonzero()[0]
             if W_new.size == W.size:
                 return None
             W = W_new
@@ -491,11 +539,8 @@ class SafetyFilter:
                     u = None
             else:
                 lam_S = _small_solve(G[S][:, S], -gW[S])
-                if lam_S is None or float(lam_S.min()) < -DUAL_TOL * (
-                        1.0 + float(np.abs(lam_S).max())):
-                    u = None
-                else:
-                    u = u_ref + X[:, S] @ lam_S
+                good = lam_S is not None and _nonnegative(lam_S)
+                u = u_ref + X[:, S] @ lam_S if good else None
             if u is not None:
                 gap_u = C @ u - d
                 if reg is not None and S:
@@ -676,6 +721,12 @@ def _farkas(delta: np.ndarray, C_W: np.ndarray, d_W: np.ndarray, lo: np.ndarray,
     best = float(np.maximum(c * lo, c * hi).sum())
     gain = float(d_W @ delta)
     return gain - best > _FEAS_TOL * float(delta @ (1.0 + np.abs(d_W)))
+
+
+def _nonnegative(lam: np.ndarray) -> bool:
+    """Multipliers >= 0 up to round-off relative to the largest."""
+    vals = lam.tolist()
+    return min(vals) >= -DUAL_TOL * (1.0 + max(abs(v) for v in vals))
 
 
 def _small_solve(G: np.ndarray, c: np.ndarray) -> np.ndarray | None:
