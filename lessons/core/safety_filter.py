@@ -11,38 +11,48 @@ Lessons whose objective is a least-squares fit (lesson 5) pass their own H and u
 the box is written as rows too, one data layout for everything: C = [A; I; -I], d = [b; lo; -hi],
 C u >= d, filled in place each step.
 
-Every answer called ``shortcut`` or ``solved`` is *certified*: it meets every row and the box,
-and carries nonnegative multipliers on the constraints it holds with equality (the KKT
-conditions, checked in ``qp_exact``), so it is the exact optimum up to the round-off of one small
-linear solve (tested to 1e-8 against an exact active-set solver on every lesson's recorded QPs).
+Every answer called ``shortcut`` or ``solved`` is *certified*: it meets every row and the box
+(to 1e-9 relative), and it is the exact optimum of a relaxation, or it carries nonnegative
+multipliers on the constraints it holds with equality, solved as one small KKT system
+(u = u_ref + H⁻¹C_Sᵀλ, (C_S H⁻¹ C_Sᵀ) λ = d_S - C_S u_ref). Either way it is the optimum up to
+the round-off of that solve; tested to 1e-8 against quadprog and exhaustive enumeration on
+random QPs and on every lesson's recorded QPs (``tests/test_filter_recorded.py``).
 
 Solving order, every step:
 1. Exact shortcut, stage 0: the box-only optimum (clip of u_ref when H is diagonal; u_ref itself,
    if inside the box, for a general H). If it meets every row, it is the optimum.
-2. Exact shortcut, stage 1: the H-metric projection of u_ref onto each violated row in turn. Each
-   is the optimum of a relaxation, so one that meets the box and every row is the optimum.
-3. Exact shortcut, stage 2: the constraints active at the last answer that needed stage 2 or
-   clarabel, solved as equalities (one KKT solve) and kept only if certified.
-4. clarabel. Rows that hold everywhere in the box are dropped (exact); a row that no input in
-   the box can meet proves the step infeasible at once (go to 5). clarabel then solves the dual
-   of the QP restricted to a working set of constraints (those u_ref violates plus those active
-   last time): min ½λᵀGλ - cᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, a problem with |W| variables and
-   no coupling rows, far cheaper per iteration than the primal with the whole box. The
-   constraints clarabel reports active are polished exactly (one KKT solve) and certified; a
-   constraint outside the working set that the answer violates joins it, and clarabel runs
-   again. If certification fails, clarabel solves the full primal at tight tolerance (1e-10) and
-   its active set is polished; an answer that still cannot be certified is applied with status
-   ``uncertified`` (never ``solved``). If clarabel proves the working set infeasible (checked
-   Farkas certificate), go to 5.
+2. Exact shortcut, stage 1: the optimum of one row and the box. For m = 1 every row bounds u
+   from one side, so the clip of u_ref to the intersection is the optimum outright (or the step
+   is infeasible). For a diagonal H, the projection onto the row most violated at the clipped
+   u_ref *within the box* (u(ν) = clip(u_ref + νW⁻¹a), ν found by walking the breakpoints of
+   a·u(ν)). For a general H, the H-projection onto that row, if it lands in the box. A
+   relaxation's optimum that meets every row is the optimum.
+3. Exact shortcut, stage 2: the constraints active at the last answer that needed clarabel (or
+   this stage), solved as equalities and kept only if certified; then the H-projection of
+   u_ref onto each other violated row, kept if it lands in the box and meets every row.
+4. clarabel, on the dual of the QP restricted to a working set W of constraints (those u_ref
+   violates, those active last time, those that stage 2's candidate violated):
+   min ½λᵀGλ + (C_W u_ref - d_W)ᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, Jacobi-scaled. It has |W|
+   variables and no coupling rows, far cheaper per iteration than the primal with the whole
+   box. clarabel only has to tell the active constraints apart (tolerance 1e-6): they are
+   polished and certified as in stage 2 (dependent active rows at a degenerate vertex shed
+   their smallest multipliers). A constraint outside W that the answer violates joins W and
+   clarabel runs again. A row that no input in the box meets, or a Farkas certificate checked
+   from clarabel's unbounded dual, proves the step infeasible (go to 5). If certification
+   fails, clarabel solves the full primal at tolerance 1e-10 and its active set is polished;
+   an answer that still cannot be certified is applied with status ``uncertified``, never
+   ``solved``.
 5. Infeasible: a documented fallback. Each row, scaled to a unit normal, gets a nonnegative
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
-   rows with no control authority (a ≈ 0) and rows that hold everywhere in the box are left out
-   (neither can change u). That QP is always feasible. clarabel solves it (slacks scaled by √ρ so
-   that every variable has unit weight; s >= 0 is implied), its answer is polished exactly on the
-   rows it leaves violated and the box sides it holds; the previous step's fallback pattern is
-   tried first when the last step was infeasible too. The answer is applied and the step is
-   reported as ``infeasible``, with each row's remaining violation in ``slack``. (A violation
-   below 1e-7 relative is round-off, and the step counts as solved.)
+   rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
+   feasible; with s = λ/ρ eliminated (s >= 0 is implied) it is step 4's dual with ρ⁻¹ added on
+   the row multipliers, so it is solved and certified the same way (warm-started from the last
+   infeasible step's active set). Should that fail, clarabel solves it as a primal in (u, √ρ s)
+   and a semismooth Newton polish on its violated rows and held box sides certifies it. The
+   answer is applied and the step is reported as ``infeasible``, with each row's remaining
+   violation in ``slack``. (A violation below 1e-7 relative is round-off, and the step counts
+   as solved.) After an infeasible step, the next one is first checked for a row that no input
+   in the box meets, which settles it without a QP.
 
 The filter never raises on numbers and never returns NaN: non-finite inputs give the fallback
 ``u = clip(0)`` with status ``invalid``.
@@ -167,6 +177,12 @@ class ClarabelQP:
         if b is not None:
             kw["b"] = b.tolist()
         self.solver.update(**kw)
+        return self.solver.solve()
+
+
+    def solve_lists(self, P: list[float], q: list[float]):
+        """``solve`` with P's pattern entries and q already as plain floats."""
+        self.solver.update(P=P, q=q)
         return self.solver.solve()
 
 
@@ -468,30 +484,33 @@ class SafetyFilter:
             W = np.array([int(gap.argmin())])  # clarabel still decides, on the tightest one
         checked = reg is not None or self._prev_infeasible
         for _ in range(_MAX_ROUNDS):
+            w = W.size
             C_W = C[W]
             X = self._hinv(C_W.T, P)
             G = C_W @ X
             if reg is not None:
-                G.flat[::W.size + 1] += reg[W]
-            gW = gap[W]  # = C_W u_ref - d_W, the dual's linear term
-            dual = self._duals.get(W.size)
+                G.flat[::w + 1] += reg[W]
+            Gl, gl = G.tolist(), gap[W].tolist()  # gap[W] = C_W u_ref - d_W: the linear term
+            dual = self._duals.get(w)
             if dual is None:
-                dual = self._duals[W.size] = _dual_qp(W.size)
+                dual = self._duals[w] = _dual_qp(w)
             # Jacobi scaling (each constraint to unit P⁻¹-norm) saves ~2 iterations; a row with
             # no gradient keeps scale 1 (it is infeasible or irrelevant, and clarabel says so).
-            dg = np.sqrt(G.diagonal())
-            dg[dg < 1e-150] = 1.0
-            sol = dual.solve(P=G / np.outer(dg, dg), q=gW / dg)
+            # The few numbers go to clarabel as plain floats, upper triangle in CSC order.
+            sc = [1.0 / math.sqrt(Gl[i][i]) if Gl[i][i] > 1e-300 else 1.0 for i in range(w)]
+            sol = dual.solve_lists(
+                [Gl[i][j] * sc[i] * sc[j] for j in range(w) for i in range(j + 1)],
+                [gl[i] * sc[i] for i in range(w)])
             self._iters += sol.iterations
             status = sol.status
             if status not in _OK_STATUSES:
                 if status in _DUAL_INF and reg is None and _farkas(
-                        np.array(sol.x) / dg, C_W, d[W], self.lo, self.hi):
+                        np.array(sol.x) * sc, C_W, d[W], self.lo, self.hi):
                     return _INFEASIBLE
                 return None
             x, z = sol.x, sol.z
             act = [i for i in range(W.size) if x[i] > z[i]]
-            u, used, gap_u = self._polish(act, x, G, gW, X, u_ref, lay, W)
+            u, used, gap_u = self._polish(act, x, G, Gl, gl, X, u_ref, lay, W)
             if u is not None:
                 return u.clip(self.lo, self.hi), W[used]
             if gap_u is None:
@@ -513,13 +532,14 @@ class SafetyFilter:
         """Some row that no input in the box meets: the step is infeasible, no QP needed."""
         return bool((A @ self._mid + np.abs(A) @ self._rad - b < -tol[:self.k]).any())
 
-    def _polish(self, act, lam, G, gW, X, u_ref, lay, W):
+    def _polish(self, act, lam, G, Gl, gl, X, u_ref, lay, W):
         """Certify the KKT point on the active set ``act`` (positions in the working set W;
-        G = C_W P⁻¹ C_Wᵀ, plus the fallback's ρ⁻¹ on rows). Returns (u, act_used, gap) when
-        certified; (None, None, gap) when u violates some constraint (``gap`` = C u - d, for
-        the caller's working set); (None, None, None) when no subset certifies. Degenerate
-        vertices (dependent active rows, |act| > m) shed their smallest multipliers until
-        the system is regular."""
+        G = C_W P⁻¹ C_Wᵀ, plus the fallback's ρ⁻¹ on rows, also as nested lists ``Gl``; ``gl``
+        = C_W u_ref - d_W). Returns (u, act_used, gap) when certified; (None, None, gap) when
+        u violates some constraint (``gap`` = C u - d, for the caller's working set);
+        (None, None, None) when no subset certifies. Degenerate vertices (dependent active
+        rows, |act| > m) shed their smallest multipliers until the system is regular. One or
+        two active constraints (the common case) are solved in plain floats."""
         C, d, tol, _, reg = lay
         order = None
         n = len(act)
@@ -528,17 +548,28 @@ class SafetyFilter:
             lam_S = None
             if not S:
                 u = u_ref
-            elif len(S) == 1:  # the common case, in plain floats
+            elif len(S) == 1:
                 i = S[0]
-                g = float(G[i, i])
-                lam1 = -float(gW[i]) / g if g > 1e-300 else -1.0
+                g = Gl[i][i]
+                lam1 = -gl[i] / g if g > 1e-300 else -1.0
                 if lam1 >= -DUAL_TOL * (1.0 + abs(lam1)):
                     u = u_ref + X[:, i] * lam1
                     lam_S = lam1
                 else:
                     u = None
+            elif len(S) == 2:
+                i, j = S
+                a, b_, e = Gl[i][i], Gl[i][j], Gl[j][j]
+                det = a * e - b_ * b_
+                u = None
+                if det > 1e-13 * a * e:
+                    l0 = (-e * gl[i] + b_ * gl[j]) / det
+                    l1 = (-a * gl[j] + b_ * gl[i]) / det
+                    if min(l0, l1) >= -DUAL_TOL * (1.0 + max(abs(l0), abs(l1))):
+                        u = u_ref + X[:, i] * l0 + X[:, j] * l1
+                        lam_S = np.array([l0, l1])
             else:
-                lam_S = _small_solve(G[S][:, S], -gW[S])
+                lam_S = _small_solve(G[S][:, S], -np.array([gl[i] for i in S]))
                 good = lam_S is not None and _nonnegative(lam_S)
                 u = u_ref + X[:, S] @ lam_S if good else None
             if u is not None:
@@ -584,8 +615,9 @@ class SafetyFilter:
         C_S = C[S]
         X = self._hinv(C_S.T, P)
         gap = C @ u_ref - d
-        u, used, _ = self._polish(list(range(S.size)), z[act], C_S @ X, gap[S], X, u_ref,
-                                  (C, d, tol, gap, None), S)
+        G = C_S @ X
+        u, used, _ = self._polish(list(range(S.size)), z[act], G, G.tolist(), gap[S].tolist(),
+                                  X, u_ref, (C, d, tol, gap, None), S)
         if u is not None:
             self._warm = S[used]
             return u.clip(self.lo, self.hi), SOLVED
