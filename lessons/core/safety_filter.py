@@ -284,8 +284,8 @@ class SafetyFilter:
             if m == 1:  # the feasible set is an interval: its clip is the optimum
                 u = self._interval(u_ref, A, b)
                 if u is None:
-                    u, status = self._fallback(u_ref, A, b, P)
-                    return FilterResult(u, status, A @ u - b, b, _us(t0), self._iters)
+                    u = self._interval_fallback(u_ref, A, b, P)
+                    return FilterResult(u, *self._fallback_status(u, A, b), _us(t0))
                 margin = A @ u - b
                 if self._holds(margin, b):
                     return FilterResult(u, SHORTCUT, margin, b, _us(t0))
@@ -329,6 +329,54 @@ class SafetyFilter:
         return np.array([min(max(r, lo), hi) if lo <= hi else hi])
 
     # -- helpers ----------------------------------------------------------------------------
+    def _interval_fallback(self, u_ref, A, b, P) -> np.ndarray:
+        """m = 1: the fallback in closed form. Unit-normal rows are bounds u >= L_i or
+        u <= U_i; the penalised objective's derivative w(u - r) - ρΣ(L_i - u)₊ + ρΣ(u - U_i)₊
+        is piecewise linear and increasing, so its zero is found between breakpoints, and the
+        clip of that to the box is the optimum."""
+        w = float(self.W[0]) if P is None else float(P[0, 0])
+        r, rho = float(u_ref[0]), _SLACK_WEIGHT
+        lower, upper = [], []
+        for a, bi in zip(A[:, 0].tolist(), b.tolist(), strict=True):
+            if a > 1e-9:
+                lower.append(bi / a)
+            elif a < -1e-9:
+                upper.append(bi / a)
+
+        def deriv(u):
+            val = w * (u - r)
+            for lb in lower:
+                if u < lb:
+                    val -= rho * (lb - u)
+            for ub in upper:
+                if u > ub:
+                    val += rho * (u - ub)
+            return val
+
+        # The zero is where the derivative changes sign; it is linear between breakpoints
+        # (and beyond the outermost ones), so two values fix it on each piece.
+        points = sorted([r, *lower, *upper])
+        vals = [deriv(x) for x in points]
+        if vals[0] >= 0.0:
+            x0, x1 = points[0] - 1.0, points[0]
+        elif vals[-1] < 0.0:
+            x0, x1 = points[-1], points[-1] + 1.0
+        else:
+            j = next(i for i, v in enumerate(vals) if v >= 0.0)
+            x0, x1 = points[j - 1], points[j]
+        v0, v1 = deriv(x0), deriv(x1)
+        u = x0 if v1 == v0 else x0 - v0 * (x1 - x0) / (v1 - v0)
+        return np.array([min(max(u, float(self.lo[0])), float(self.hi[0]))])
+
+    def _fallback_status(self, u, A, b) -> tuple[str, np.ndarray, np.ndarray]:
+        """(status, margin, b) for a fallback answer."""
+        margin = A @ u - b
+        # A violation at round-off level is not an infeasible problem: call it solved.
+        if (margin >= -_ROUNDOFF_VIOLATION * (1.0 + np.abs(b))).all():
+            return SOLVED, margin, b
+        self._was_infeasible = True
+        return INFEASIBLE, margin, b
+
     def _hinv(self, M: np.ndarray, P: np.ndarray | None) -> np.ndarray:
         """P⁻¹ M for the step's P (W when P is None)."""
         if P is None:
