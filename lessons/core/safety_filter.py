@@ -37,22 +37,23 @@ Solving order, every step:
    box. clarabel only has to tell the active constraints apart (tolerance 1e-6): they are
    polished and certified as in stage 2 (dependent active rows at a degenerate vertex shed
    their smallest multipliers). A constraint outside W that the answer violates joins W and
-   clarabel runs again. A row that no input in the box meets, or a Farkas certificate checked
-   from clarabel's unbounded dual, proves the step infeasible (go to 5). If certification
-   fails, clarabel solves the full primal at tolerance 1e-10 and its active set is polished;
-   an answer that still cannot be certified is applied with status ``uncertified``, never
-   ``solved``.
+   clarabel runs again (but first, a row that no input in the box meets proves the step
+   infeasible; after an infeasible step that is checked before any QP). A Farkas certificate,
+   checked from clarabel's unbounded dual, also proves the step infeasible (go to 5). If
+   certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
+   is polished; an answer that still cannot be certified is applied with status
+   ``uncertified``, never ``solved``.
 5. Infeasible: a documented fallback. Each row, scaled to a unit normal, gets a nonnegative
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
    feasible; with s = λ/ρ eliminated (s >= 0 is implied) it is step 4's dual with ρ⁻¹ added on
    the row multipliers, so it is solved and certified the same way (warm-started from the last
-   infeasible step's active set). Should that fail, clarabel solves it as a primal in (u, √ρ s)
-   and a semismooth Newton polish on its violated rows and held box sides certifies it. The
+   infeasible step's active set). Should that fail, a semismooth Newton iteration on the
+   primal (violated rows and held box sides, from the clipped u_ref, then from clarabel's
+   answer to the primal in (u, √ρ s)) finds and certifies it. The
    answer is applied and the step is reported as ``infeasible``, with each row's remaining
    violation in ``slack``. (A violation below 1e-7 relative is round-off, and the step counts
-   as solved.) After an infeasible step, the next one is first checked for a row that no input
-   in the box meets, which settles it without a QP.
+   as solved.)
 
 The filter never raises on numbers and never returns NaN: non-finite inputs give the fallback
 ``u = clip(0)`` with status ``invalid``.
@@ -506,7 +507,7 @@ class SafetyFilter:
     def _solve_qp(self, u_ref, A, b, P, tol, gap) -> tuple[np.ndarray, str]:
         lay = (self._C, self._d, tol, gap, None)
         if self._prev_infeasible and self._row_impossible(A, b, tol):
-            return self._fallback(u_ref, A, b, P)  # the last step was infeasible, so is this
+            return self._fallback(u_ref, A, b, P)  # infeasible steps come in runs
         found = self._working_set(u_ref, P, lay, self._warm, A, b)
         if found is _INFEASIBLE:
             return self._fallback(u_ref, A, b, P)
@@ -563,7 +564,7 @@ class SafetyFilter:
                 return u.clip(self.lo, self.hi), W[used]
             if gap_u is None:
                 return None
-            if not checked:
+            if not checked:  # before clarabel runs again, the few-µs proof of infeasibility
                 checked = True
                 if self._row_impossible(A, b, tol):
                     return _INFEASIBLE
@@ -622,10 +623,19 @@ class SafetyFilter:
                 u = u_ref + X[:, S] @ lam_S if good else None
             if u is not None:
                 gap_u = C @ u - d
+                tol_u = tol
                 if reg is not None and S:
+                    # s = λ/ρ on the relaxed rows: C_S u + s = d_S, up to the round-off of
+                    # the (large) terms that cancel there
+                    # the (large) terms that cancel there; and u = u_ref + X λ carries the
+                    # round-off of terms far larger than itself when λ is large
                     WS = W[S]
-                    gap_u[WS] += reg[WS] * lam_S
-                if (gap_u >= -tol).all():
+                    rs = reg[WS] * lam_S
+                    gap_u[WS] += rs
+                    big = np.abs(X[:, S]) @ np.abs(np.atleast_1d(lam_S))
+                    tol_u = tol + 1e-13 * (np.abs(C) @ big)
+                    tol_u[WS] += 1e-9 * np.abs(rs)
+                if (gap_u >= -tol_u).all():
                     return u, S, gap_u
                 if len(S) == len(act):
                     return None, None, gap_u
@@ -693,15 +703,16 @@ class SafetyFilter:
             found = self._working_set(u_ref, P, lay, self._fb_warm, A, b)
             if found is not None:
                 u, self._fb_warm = found
-            else:  # not certified: clarabel's primal answer, applied as it is
-                u = self._fallback_clarabel(u_ref, Cr[:k][keep], dr[:k][keep],
-                                            self._P_diag if P is None else P, P is not None)
-        margin = A @ u - b
-        # A violation at round-off level is not an infeasible problem: call it solved.
-        if (margin >= -_ROUNDOFF_VIOLATION * (1.0 + np.abs(b))).all():
-            return u, SOLVED
-        self._was_infeasible = True
-        return u, INFEASIBLE
+            else:  # the primal, Newton-polished: from the clipped u_ref first, then clarabel's
+                An, bn = Cr[:k][keep], dr[:k][keep]
+                Pm = self._P_diag if P is None else P
+                u0 = u_ref.clip(self.lo, self.hi)
+                u = _penalised_newton(np.flatnonzero(bn - An @ u0 > 0.0), u_ref < self.lo,
+                                      u_ref > self.hi, Pm, u_ref, An, bn, self.lo, self.hi,
+                                      _SLACK_WEIGHT)
+                if u is None:
+                    u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
+        return u, self._fallback_status(u, A, b)[0]
 
     def _fallback_clarabel(self, u_ref, An, bn, Pm, general: bool) -> np.ndarray:
         """The fallback as a primal QP in (u, t), t = √ρ s, for when the dual path fails
