@@ -35,14 +35,15 @@ class Recorder:
     """Wraps a filter's ``solve`` to keep each problem it was asked."""
 
     def __init__(self) -> None:
-        self.calls: list[tuple[SafetyFilter, tuple, dict]] = []
+        self.calls: list[tuple[SafetyFilter, tuple, dict, tuple]] = []
         self._orig = SafetyFilter.solve
 
     def __enter__(self) -> Recorder:
         rec = self
 
         def solve(filt, *args, **kw):
-            rec.calls.append((filt, tuple(np.array(a, copy=True) for a in args), kw))
+            rec.calls.append((filt, tuple(np.array(a, copy=True) for a in args), kw,
+                              (filt.lo.copy(), filt.hi.copy())))
             return rec._orig(filt, *args, **kw)
 
         SafetyFilter.solve = solve
@@ -59,9 +60,10 @@ def _stats(times_us: list[float]) -> str:
 
 def _replay(calls, force_qp: bool) -> list[float]:
     out = []
-    for filt, args, kw in calls:
+    for filt, args, kw, box in calls:
         u_ref, A, b = args[:3]
         H = kw.get("H", args[3] if len(args) > 3 else None)
+        filt.set_box(*box)  # the box in force when the lesson asked (lesson 5 moves it)
         t0 = time.perf_counter()
         filt.solve(u_ref, A, b, H=H, use_shortcut=not force_qp)
         out.append((time.perf_counter() - t0) * 1e6)

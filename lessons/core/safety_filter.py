@@ -217,6 +217,7 @@ class SafetyFilter:
         self._Pinv: np.ndarray | None = None  # per solve, general H only
         self._warm = np.zeros(0, int)  # constraints active at the last stage-2/clarabel answer
         self._hint: np.ndarray | None = None
+        self._warm_first = False  # the last hard step needed stage 2 or clarabel
         self._was_infeasible = self._prev_infeasible = False
         self._fb_warm = np.zeros(0, int)  # constraints active at the last fallback answer
         self._Cr = self._C.copy()  # the fallback's layout: unit-normal rows, then the box
@@ -290,7 +291,14 @@ class SafetyFilter:
                 margin = A @ u - b
                 if self._holds(margin, b):
                     return FilterResult(u, SHORTCUT, margin, b, _us(t0))
-            if easy:
+            if self._prev_infeasible and self._row_impossible(A, b, None):
+                # infeasible steps come in runs: a row that nothing in the box meets proves
+                # this one infeasible too, before any shortcut or QP is tried
+                u, status = self._fallback(u_ref, A, b, P)
+                return FilterResult(u, status, A @ u - b, b, _us(t0), self._iters)
+            # Stage 1 first, unless the last step that got past it needed stage 2 or clarabel:
+            # active sets persist from step to step, so then stage 2 is tried first.
+            if easy and not self._warm_first:
                 found = (self._project_one(u_ref, u0, margin, A, b, P) if general
                          else self._project_box(u_ref, u0, margin, A, b))  # stage 1
                 if found is not None:
@@ -305,12 +313,21 @@ class SafetyFilter:
             if self._warm.size:  # stage 2
                 u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None))
                 if u is not None:
+                    self._warm_first = True
                     return FilterResult(u, SHORTCUT, A @ u - b, b, _us(t0))
+            if easy and self._warm_first:
+                found = (self._project_one(u_ref, u0, margin, A, b, P) if general
+                         else self._project_box(u_ref, u0, margin, A, b))  # stage 1
+                if found is not None:
+                    self._warm_first = False
+                    return FilterResult(found[0], SHORTCUT, found[1], b, _us(t0))
             if easy:
                 found = self._project_rest(u_ref, gap, A, b, P, tol)  # stage 1, other rows
                 if found is not None:
+                    self._warm_first = False
                     return FilterResult(found[0], SHORTCUT, found[1], b, _us(t0))
-        u, status = self._solve_qp(u_ref, A, b, P, tol, gap)
+            self._warm_first = True
+        u, status = self._solve_qp(u_ref, A, b, P, tol, gap, use_shortcut)
         return FilterResult(u, status, A @ u - b, b, _us(t0), self._iters)
 
     def _interval(self, u_ref, A, b) -> np.ndarray | None:
@@ -504,9 +521,9 @@ class SafetyFilter:
         j = int(fine.argmax())
         return U[:, j], M[:, j]
 
-    def _solve_qp(self, u_ref, A, b, P, tol, gap) -> tuple[np.ndarray, str]:
+    def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
         lay = (self._C, self._d, tol, gap, None)
-        if self._prev_infeasible and self._row_impossible(A, b, tol):
+        if self._prev_infeasible and not use_shortcut and self._row_impossible(A, b, tol):
             return self._fallback(u_ref, A, b, P)  # infeasible steps come in runs
         found = self._working_set(u_ref, P, lay, self._warm, A, b)
         if found is _INFEASIBLE:
@@ -579,7 +596,8 @@ class SafetyFilter:
 
     def _row_impossible(self, A, b, tol) -> bool:
         """Some row that no input in the box meets: the step is infeasible, no QP needed."""
-        return bool((A @ self._mid + np.abs(A) @ self._rad - b < -tol[:self.k]).any())
+        t = _FEAS_TOL * (1.0 + np.abs(b)) if tol is None else tol[:self.k]
+        return bool((A @ self._mid + np.abs(A) @ self._rad - b < -t).any())
 
     def _polish(self, act, lam, G, Gl, gl, X, u_ref, lay, W):
         """Certify the KKT point on the active set ``act`` (positions in the working set W;
