@@ -8,9 +8,10 @@ from .energy_cbf import EnergyCBF
 from .human_replay import HumanReplay
 from .phase_plane import PhasePlane
 from .puma_wrist import PumaWrist
+from .sampled_data import SampledData
 
 REGISTRY: dict[str, type[Lesson]] = {
-    cls.id: cls for cls in (PhasePlane, Disk2D, PumaWrist, EnergyCBF, HumanReplay)
+    cls.id: cls for cls in (PhasePlane, Disk2D, PumaWrist, EnergyCBF, HumanReplay, SampledData)
 }
 
 

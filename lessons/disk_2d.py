@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from .core.barriers import ALPHAS, Distance, Row, SquaredDistance, class_k
+from .core.barriers import Distance, Row, SquaredDistance
+from .core.conditions import ALPHAS, Condition
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
 from .core.safety_filter import SafetyFilter
@@ -29,25 +30,46 @@ from .core.scene import (
     lift,
 )
 from .core.systems import SingleIntegrator
+from .core.verdict import Tolerance
 
 TEXT = r"""
 A point that we command by velocity, $\dot x = u$ with $x \in \mathbb{R}^2$, should reach a
 target with a proportional law $u_{des} = K(x_{tgt} - x)$ while never entering a disk of radius
-$R$ around $x_{obs}$. The squared clearance is the barrier of eq. (6):
+$R$ around $x_{obs}$. The squared clearance is the barrier of eq. (6), and eq. (7) its rate:
 
 $$h(x) = \lVert x - x_{obs} \rVert^2 - R^2, \qquad \dot h = 2 (x - x_{obs})^\top u$$
 
 Every step the filter solves eq. (8): the input nearest to $u_{des}$ in the velocity box
-$|u_i| \le u_{max}$ that keeps $\dot h \ge -\alpha(h)$. With one barrier row the answer is a
-projection of $u_{des}$ onto a half-plane, which the inset draws in control space: the grey box
-is the set of allowed inputs, the green half-plane the inputs the barrier accepts, the orange
-dot $u_{des}$ and the blue dot $u^\ast$.
+$|u_i| \le u_{max}$ that keeps $\dot h \ge -\alpha(h)$,
+
+$$u^\ast = \underset{|u_i| \le u_{max}}{\mathrm{arg\,min}}\; \lVert u - u_{des} \rVert^2
+\quad \text{s.t.} \quad 2 (x - x_{obs})^\top u \ge -\alpha(h(x))$$
+
+With one barrier row the answer is a projection of $u_{des}$ onto a half-plane, which the inset
+draws in control space: the grey box is the set of allowed inputs, the green half-plane the
+inputs the barrier accepts, the orange dot $u_{des}$ and the blue dot $u^\ast$.
+
+**Which form is more cautious.** The article prefers the squared form because its derivative
+is simpler; the two are not equally cautious. Write $r = \lVert x - x_{obs} \rVert$. With
+$\alpha = \gamma h$, the squared form allows the point to approach at most at
+
+$$\dot r \ge -\gamma\, \frac{(r - R)(r + R)}{2r},$$
+
+while the plain distance $h = r - R$ allows $\dot r \ge -\gamma (r - R)$. Since $(r + R)/(2r) < 1$
+for every $r > R$, the squared form always allows the slower approach: at equal $\gamma$ it is
+the more conservative one and keeps the point farther from the disk.
+
+**What the guarantee promises, and sampling.** In continuous time $h$ stays positive. Here the
+point moves in a straight line for each step $\mathrm{d}t$ with the input held, which for
+$\dot x = u$ is exact. Both forms are convex in $x$, so along that line $h$ never falls below
+its tangent at the start, and the tangent is what the condition bounds: with $\alpha = \gamma h$
+and $\gamma\,\mathrm{d}t \le 1$ the held step keeps $h \ge (1 - \gamma\,\mathrm{d}t)\,h_k > 0$ at
+every instant of it. For this lesson, sampling costs nothing.
 
 **Try it.** Drag the red obstacle, the target or the start. A small $\gamma$ makes the filter
 act far from the disk and keep a wide berth; a large one lets the point skim the boundary
 (Figure 4), while $h$ stays positive throughout (Figure 5). Switch the barrier to the plain
-distance $\lVert x - x_{obs}\rVert - R$ and compare how early the filter reacts: with the same
-$\gamma$ the squared form, whose value grows with the distance, tolerates a faster approach.
+distance and compare how close the point comes at the same $\gamma$.
 """
 
 INSET_ORIGIN = np.array([4.2, 1.25])
@@ -75,20 +97,27 @@ class Disk2D(Lesson):
         Param("barrier", "squared", "barrier form: squared (eq. 6) or plain distance",
               kind="choice", choices=("squared", "distance")),
         Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS),
-        Param("dt", 0.001, "integration step (forward Euler)", "s", min=1e-4, max=0.05,
+        Param("dt", 0.001, "control period; the point moves exactly dt·u per step (holding "
+              "a velocity is exact for a single integrator)", "s", min=1e-4, max=0.05,
               resets=True),
         Param("duration", 8.0, "simulated time", "s", min=0.01, max=120.0, resets=True),
     )
     plots = (
         Plot("barrier h", ("h",), "m² or m"),
-        Plot("surface distance", ("dist",), "m"),
+        Plot("surface distance", ("gap_mm",), "mm"),
         Plot("input", ("u_des_x", "u_des_y", "u_x", "u_y"), "m/s"),
     )
     compare_values = (0.5, 1.0, 5.0, 20.0)
     compare_signal = "h"  # Figure 5 for several γ
+    sweep_metric = "dist_min_mm"
+    tolerance = Tolerance(
+        "dist_min_mm", 1e-6, "mm", "h is convex and the motion over a step is a straight "
+        "line, so the sampled condition cannot cross the disk: only round-off remains",
+        gap_mm=1e-6)
 
     def columns(self) -> tuple[str, ...]:
-        return ("t", "x", "y", "u_des_x", "u_des_y", "u_x", "u_y", "h", "dist", "filter_us")
+        return ("t", "x", "y", "u_des_x", "u_des_y", "u_x", "u_y", "h", "dist", "gap_mm",
+                "filter_us")
 
     def _setup(self) -> None:
         self.system = SingleIntegrator(2)
@@ -102,23 +131,23 @@ class Disk2D(Lesson):
         center = np.array(p["obstacle"], dtype=float)
         kind = SquaredDistance if p["barrier"] == "squared" else Distance
         self.barrier = kind(center, p["radius"])
-        self.alpha = class_k(p["alpha"], p["gamma"])
+        self.condition = Condition.make("continuous", p["alpha"], p["gamma"], p["dt"])
         self.filter.set_box(-p["u_max"], p["u_max"])
         self.target = np.array(p["target"], dtype=float)
 
     def row(self) -> Row:
-        return self.barrier.row(self.system, self.x, self.alpha)
+        return self.barrier.row(self.system, self.x, self.condition)
 
     def _step(self) -> None:
         self.u_des = self.p["k"] * (self.target - self.x)
         row = self.row()
-        res = self.filter.solve(self.u_des, row.lg_h.reshape(1, 2), np.array([row.b]))
+        res = self.filter.enforce(self.u_des, [row])
         self.live.rows, self.live.result = [row], res
         self.u = res.u
         dist = math.dist(self.x, self.barrier.center) - self.p["radius"]
-        self.history.append((self.t, *self.x, *self.u_des, *res.u, row.h, dist, res.time_us),
-                            res.status)
-        self.x = self.system.euler(self.x, res.u, self.p["dt"])
+        self.history.append((self.t, *self.x, *self.u_des, *res.u, row.h, dist, 1e3 * dist,
+                             res.time_us), res.status)
+        self.x = self.system.step(self.x, res.u, self.p["dt"])
 
     def trail(self) -> np.ndarray:
         return lift(np.column_stack([self.history["x"], self.history["y"]]))
@@ -180,10 +209,11 @@ class Disk2D(Lesson):
         ]
 
     def metrics(self) -> dict[str, float]:
-        out = {**super().metrics(), **self.minima(h_min="h", dist_min="dist")}
+        out = {**super().metrics(), **self.minima(h_min="h", dist_min="dist",
+                                                  dist_min_mm="gap_mm")}
         if len(self.history):
             out["final_error"] = float(np.linalg.norm(self.x - self.target))
-        return out
+        return self.judged(out)
 
 
 def clip_half_plane(poly: np.ndarray, a: np.ndarray, b: float) -> np.ndarray:

@@ -1,33 +1,39 @@
 """Lesson 4: full PUMA 560 dynamics; the kinematic CBF breaks, the energy CBF holds (eqs. 13-14,
-Figures 8-9).
+Figures 8-9), under the continuous condition or the discrete one (a second-order cone).
 
-The simulated robot runs D(q)q̈ + C(q,q̇)q̇ + G(q) = τ (Pinocchio's ABA, rotor inertia included)
-with the embedded velocity loop τ = -K_vel (q̇ - q̇_d) [+ G(q) with gravity compensation], and is
-integrated with semi-implicit Euler (v first, then q with the new v).
-
-Energy barrier: h_D = -½ q̇ᵀD q̇ + γ_e h(q). Power balance gives d/dt(½q̇ᵀDq̇) = q̇ᵀ(τ - G), so
-    ḣ_D = γ_e J_h q̇ + q̇ᵀK q̇ - q̇ᵀK q̇_d + G(q)ᵀq̇   without gravity compensation (the article's),
-    ḣ_D = γ_e J_h q̇ + q̇ᵀK q̇ - q̇ᵀK q̇_d             with it (G cancels).
-It is linear in the command q̇_d: one QP row a·q̇_d >= b with a = -K q̇.
+The simulated robot runs D(q)q̈ + C(q,q̇)q̇ + G(q) = τ (rotor inertia included) with the
+embedded velocity loop τ = -K_vel (q̇ - q̇_d) [+ G(q) with gravity compensation], and is
+integrated with semi-implicit Euler (v first, then q with the new v). The solid robot and its
+two ghosts are one stacked Pinocchio model (``robots/puma_team.py``): one pass per step gives
+every arm's kinematics, inertia and nonlinear effects. The barriers are objects
+(``core/barriers.py``: the clearance of eq. 9; ``core/energy_barrier.py``: eq. 14 as a row or a
+cone); the filter assembles and solves.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from .core.barriers import Row, class_k
+from .core.barriers import SquaredDistance
+from .core.conditions import CONDITIONS, CONTINUOUS, Condition
+from .core.energy_barrier import ArmState, EnergyBarrier
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param, ParamError
-from .core.safety_filter import SafetyFilter
+from .core.safety_filter import FilterResult, SafetyFilter
 from .core.scene import BLUE, GREEN, RED, Polyline, Robot, Scene, Sphere, comparison_trails
+from .core.verdict import Tolerance
 from .puma_wrist import WRIST_SCENE
 from .robots.puma560 import URDF_PATH, Puma560
+from .robots.puma_team import PumaTeam
 
 MODES = ("none", "kinematic", "energy")
 MODE_COLORS = {"none": (150, 150, 150), "kinematic": RED, "energy": GREEN}
+# A sampled loop at 1 ms leaves the discrete energy condition a few 10⁻⁶ m² below zero at worst
+# (D and h are linearised over one step); a wrist sphere entering the obstacle by more than
+# this counts as a collision.
+GAP_TOL_MM = 0.02
 
 TEXT = r"""
 Lesson 3 assumed that the robot follows the filtered joint velocity exactly. A real arm does
@@ -52,44 +58,56 @@ $$\gamma_e J_h \dot q + \dot q^\top K_{vel} \dot q - \dot q^\top K_{vel} \dot q_
 
 That is the article's constraint, derived for the torque law above. With gravity compensation
 ($\tau = G - K_{vel}(\dot q - \dot q_d)$) the $G^\top \dot q$ term drops out; this lesson uses
-the form that matches the controller you select. With it the true dynamic system stays safe for
-every $\gamma$ (Figure 9); what remains at very large $\gamma$ is a sub-millimetre dip from the
-1 ms integration step, which shrinks as you reduce dt.
+the form that matches the controller you select.
+
+**What the continuous guarantee promises, and where sampling breaks it.** For the continuous
+system the condition keeps $h_D \ge 0$, so the wrist stays clear for every $\gamma$ (Figure 9).
+Here the filter runs every 1 ms and holds its command for the whole step, as every digital
+controller does, and the row is exact only at the instant it was evaluated. How much the step
+loses depends on how fast $h_D$ changes within it: it grows with $\gamma\,\mathrm{d}t$ and as
+$\gamma_e$ shrinks (the kinetic term is then a larger share of $h_D$, and braking near the
+obstacle is abrupt). With the article's $\gamma_e = 1500$ the wrist stays clear up to
+$\gamma = 50$ and dips a fraction of a millimetre at a few hundred; with $\gamma_e = 300$ it
+enters by most of a millimetre already at $\gamma = 5$. A smaller $\mathrm{d}t$ shrinks every
+dip: it is the sampling, not the physics.
+
+**The discrete condition** asks the next step itself to stay safe:
+$h_D(x_{k+1}) \ge (1 - \lambda)\,h_D(x_k)$ with $\lambda = \min(\gamma\,\mathrm{d}t, 1)$. The next
+velocity is exactly affine in the command, $\dot q' = w + B\dot q_d$ with
+$B = \mathrm{d}t\, D^{-1}K_{vel}$ and $w$ the velocity the step reaches with $\dot q_d = 0$. With
+$D$ and $h$ linearised over the step, $q' = q + \mathrm{d}t\,\dot q'$ and $D = LL^\top$:
+
+$$\tfrac{1}{2}\big\lVert L^\top (w + B \dot q_d) \big\rVert^2 \;\le\;
+\gamma_e \big(h + \mathrm{d}t\, J_h (w + B\dot q_d)\big) - (1 - \lambda)\,h_D$$
+
+A convex quadratic below an affine function: with $y = L^\top \dot q'$ and $s$ the right-hand
+side, $\tfrac12\lVert y\rVert^2 \le s$ is the same as
+$\lVert (y,\, s - \tfrac12) \rVert \le s + \tfrac12$, a second-order cone. The filter solves
+it with clarabel's cone beside the input box. It costs a model of the next step (the inertia,
+the nonlinear torques and the factor of $D$) and a cone instead of a half-plane, and it holds for
+every $\gamma$ up to 2000 to within a hundredth of a millimetre.
 
 **Try it.** The solid robot runs the selected mode; the translucent ghosts run the other two on
 the same scene (grey: no filter, red: kinematic, green: energy). Raise $\gamma$ until the red
-ghost hits the obstacle while the green one stays clear, or let the sweep find where the
-kinematic filter breaks. The equation panel evaluates each term of the energy condition live.
+ghost hits the obstacle while the green one stays clear, or let the sweep find where each
+filter breaks; then switch the condition to *discrete*. The equation panel evaluates each term
+of the energy condition live.
 """
-
-
-@dataclass
-class ArmSim:
-    """One simulated arm running one filter mode: its state, filter and last step's numbers."""
-
-    mode: str
-    q: np.ndarray
-    v: np.ndarray
-    filter: SafetyFilter
-    p_wrist: np.ndarray
-    h: float = 0.0
-    h_D: float = 0.0
-    kinetic: float = 0.0
-    u_cmd: np.ndarray | None = None
-    row: Row | None = None
-    result: object = None
-    terms: dict[str, float] = field(default_factory=dict)
 
 
 class EnergyCBF(Lesson):
     id = "energy-cbf"
     title = "4 · Energy CBF: when the kinematic filter breaks"
     summary = ("Full Lagrangian PUMA 560 dynamics with a velocity-tracking controller: the "
-               "kinematic CBF fails for large γ, the energy-based CBF of eq. (14) holds for "
-               "every γ (Figures 8-9).")
+               "kinematic CBF fails for large γ, the energy-based CBF of eq. (14) holds; under "
+               "the discrete condition (a second-order cone) for every γ (Figures 8-9).")
     text = TEXT
     PARAMS = (
         Param("mode", "energy", "filter of the solid robot", kind="choice", choices=MODES),
+        Param("condition", CONTINUOUS, "barrier condition of both filters: the article's "
+              "ḣ ≥ −γh (continuous), or h(x_{k+1}) ≥ (1 − min(γ·dt, 1))·h(x_k) over the held "
+              "step (discrete; the energy barrier's is a second-order cone)", kind="choice",
+              choices=CONDITIONS),
         Param("gamma", 20.0, "CBF gain γ (both filters)", "1/s", min=0.01, max=2000.0,
               label="γ"),
         Param("gamma_e", 1500.0, "energy barrier scale γ_e", "J/m²", min=1.0, max=1e5,
@@ -106,12 +124,13 @@ class EnergyCBF(Lesson):
               "torque the filter may ask for", "rad/s", min=1.0, max=1000.0),
         Param("ghosts", True, "also simulate the other two modes as ghosts", kind="bool",
               resets=True),
-        Param("dt", 0.001, "integration step (semi-implicit Euler)", "s", min=1e-4,
-              max=0.005, resets=True),
+        Param("dt", 0.001, "control period and integration step (semi-implicit Euler)", "s",
+              min=1e-4, max=0.005, resets=True),
         Param("duration", 3.0, "simulated time", "s", min=0.01, max=30.0, resets=True),
     )
     plots = (
         Plot("h(q) per mode (Figs. 8-9)", ("h_none", "h_kinematic", "h_energy"), "m²"),
+        Plot("surface gap per mode", ("gap_mm_none", "gap_mm_kinematic", "gap_mm_energy"), "mm"),
         Plot("energy barrier h_D", ("h_D",), "J"),
         Plot("kinetic energy", ("kinetic",), "J"),
         Plot("velocity tracking error", ("track_err",), "rad/s"),
@@ -120,38 +139,63 @@ class EnergyCBF(Lesson):
     compare_values = (2.0, 20.0, 200.0)
     compare_signal = "h"  # Figure 8: h(q) over time for several γ
     sweep_values = (1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)
+    sweep_metric = "gap_min_mm"
     sweep_variants = {"kinematic CBF": {"mode": "kinematic", "ghosts": False},
-                      "energy CBF": {"mode": "energy", "ghosts": False}}
+                      "energy CBF": {"mode": "energy", "ghosts": False,
+                                     "condition": "continuous"},
+                      "energy CBF, discrete": {"mode": "energy", "ghosts": False,
+                                               "condition": "discrete"}}
+    tolerance = Tolerance(
+        "gap_min_mm", GAP_TOL_MM, "mm", "the filter runs every 1 ms and linearises the arm over "
+        "that step; an overlap beyond this is a collision", gap_mm=GAP_TOL_MM)
 
     def columns(self) -> tuple[str, ...]:
         return ("t", *(f"q{i}" for i in range(1, 7)), *(f"qdot{i}" for i in range(1, 7)),
-                *(f"qdot_cmd{i}" for i in range(1, 7)), "h", "h_D", "kinetic", "gap",
-                "track_err", "h_none", "h_kinematic", "h_energy", "px", "py", "pz",
-                "filter_us", "filter_us_median")
+                *(f"qdot_cmd{i}" for i in range(1, 7)), "h", "h_D", "kinetic", "gap", "gap_mm",
+                "track_err", "h_none", "h_kinematic", "h_energy", "gap_mm_none",
+                "gap_mm_kinematic", "gap_mm_energy", "px", "py", "pz", "filter_us",
+                "filter_us_median")
 
     # -- setup -----------------------------------------------------------------------------
     def _setup(self) -> None:
-        self.robot = Puma560(with_armature=True)  # the model is parsed once per process
-        modes = MODES if self.p["ghosts"] else (self.p["mode"],)
+        self.modes = MODES if self.p["ghosts"] else (self.p["mode"],)
+        self.robot = Puma560(with_armature=True)  # stability checks; the model is shared
+        self.team = PumaTeam(len(self.modes))
         q0 = np.array(self.p["q0"], dtype=float)
-        self.sims = {m: ArmSim(m, q0.copy(), np.zeros(6), SafetyFilter(6, 1, -1.0, 1.0),
-                               self.robot.wrist_position(q0)) for m in modes}
+        self.Q = np.tile(q0, (len(self.modes), 1))
+        self.V = np.zeros_like(self.Q)
+        self.U = np.zeros_like(self.Q)  # each arm's last command
+        self.filters = {m: SafetyFilter(6, 1 if m == "kinematic" else 0, -1.0, 1.0)
+                        for m in self.modes if m != "none"}
+        self.team.update(self.Q, self.V)
+        self.P = self.team.wrists()
+        self.h = np.zeros(len(self.modes))
+        self.results: dict[str, FilterResult | None] = dict.fromkeys(self.modes)
         self._times: list[float] = []
         self._median = 0.0
+        self.h_D = self.kinetic = 0.0
+        self.terms: dict[str, float] = {}
 
     def _configure(self) -> None:
         p = self.p
-        if p["mode"] not in self.sims:  # switching mode with ghosts off: start that arm
+        if p["mode"] not in self.modes:  # switching mode with ghosts off: start that arm
             self._setup()
-        self.alpha = class_k("linear", p["gamma"])
         self.K = np.array(p["k_vel"], dtype=float)
         self._check_stable()
         self.p_obs = np.array(p["obstacle"], dtype=float)
         self.r_sum = p["obstacle_radius"] + p["wrist_radius"]
         self.qdot_des = np.array(p["qdot_des"], dtype=float)
-        for sim in self.sims.values():
-            bound = p["cmd_max"] if sim.mode == "energy" else p["qdot_max"]
-            sim.filter.set_box(-bound, bound)
+        self.clearance = SquaredDistance(self.p_obs, self.r_sum)
+        self.energy = EnergyBarrier(self.clearance, p["gamma_e"], self.K,
+                                    p["gravity_compensation"], p["dt"])
+        self.condition = Condition.make(p["condition"], "linear", p["gamma"], p["dt"])
+        # The energy filter's rows: a row (continuous) or none beside its cone (discrete).
+        rows = 0 if self.condition.discrete else 1
+        if "energy" in self.filters and self.filters["energy"].k != rows:
+            self.filters["energy"] = SafetyFilter(6, rows, -1.0, 1.0)
+        for mode, filt in self.filters.items():
+            bound = p["cmd_max"] if mode == "energy" else p["qdot_max"]
+            filt.set_box(-bound, bound)
 
     def _check_stable(self) -> None:
         """Semi-implicit Euler on the velocity loop v' = -K v / D_ii diverges once
@@ -166,82 +210,107 @@ class EnergyCBF(Lesson):
                              f"dt = {self.p['dt']:g} s: keep it below {limit:.0f} N·m·s/rad "
                              "(or reduce dt)")
 
-    # -- the two filters ---------------------------------------------------------------------
-    def barrier(self, p_wrist: np.ndarray, J: np.ndarray) -> tuple[float, np.ndarray]:
-        """h(q) of eq. (9) and J_h of eq. (11)."""
-        d = p_wrist - self.p_obs
-        return float(d @ d) - self.r_sum**2, 2.0 * d @ J
+    # -- the filters ------------------------------------------------------------------------
+    def arm_state(self, i: int, factor: bool) -> ArmState:
+        """Arm i as the last pass left it; ``factor`` adds D⁻¹ and D's factor (discrete)."""
+        team, b = self.team, slice(6 * i, 6 * i + 6)
+        d = team.data
+        state = ArmState(self.Q[i], self.V[i], self.P[i], self.J[i], team.mass_block(i),
+                         self.nle[i], self.G[i])
+        if factor:
+            state.D_inv = self.D_inv[b, b]
+            state.U, state.d = d.U[b, b], d.D[b]
+        return state
 
-    def energy_row(self, q: np.ndarray, v: np.ndarray, h: float, J_h: np.ndarray,
-                   D: np.ndarray) -> tuple[Row, float, float, dict[str, float]]:
-        """The energy condition as a row in q̇_d, for the torque law being simulated."""
-        kinetic = 0.5 * float(v @ D @ v)
-        h_D = -kinetic + self.p["gamma_e"] * h
-        Kv = self.K * v
-        terms = {"γ_e J_h q̇": self.p["gamma_e"] * float(J_h @ v),
-                      "q̇ᵀK q̇": float(v @ Kv),
-                      "Gᵀq̇": 0.0 if self.p["gravity_compensation"]
-                      else float(self.robot.gravity(q) @ v)}
-        return Row("h_D", h_D, sum(terms.values()), -Kv, self.p["gamma"] * h_D), h_D, kinetic, terms
-
-    def command(self, sim: ArmSim, report: bool) -> np.ndarray:
-        """The velocity command q̇_d this arm's filter sends to its embedded controller.
-        ``report``: also evaluate h_D and the kinetic energy (the solid robot's panel)."""
-        p_wrist, J = self.robot.wrist_kinematics(sim.q)
-        sim.p_wrist = p_wrist
-        sim.h, J_h = self.barrier(p_wrist, J)
-        if sim.mode == "energy" or report:
-            D = self.robot.mass_matrix(sim.q)
-            row, sim.h_D, sim.kinetic, sim.terms = self.energy_row(sim.q, sim.v, sim.h, J_h, D)
-        if sim.mode == "kinematic":
-            row = Row("h", sim.h, 0.0, J_h, self.alpha(sim.h))
-        if sim.mode == "none":
-            sim.row, sim.result = None, None
+    def command(self, i: int, mode: str, report: bool) -> np.ndarray:
+        """The velocity command this arm's filter sends to its embedded controller.
+        ``report``: also evaluate h_D, the kinetic energy and the terms (the solid robot)."""
+        if mode == "none":
+            self.results[mode] = None
+            if report:
+                self._report(self.arm_state(i, False))
             return self.qdot_des
-        res = sim.filter.solve(self.qdot_des, row.lg_h.reshape(1, 6), np.array([row.b]))
-        sim.row, sim.result = row, res
+        filt = self.filters[mode]
+        if mode == "kinematic":
+            row = self.clearance.through(self.P[i], self.J[i], self.condition)
+            res = filt.enforce(self.qdot_des, [row])
+            rows = [row]
+            if report:
+                self._report(self.arm_state(i, False))
+        else:
+            arm = self.arm_state(i, self.condition.discrete)
+            if self.condition.discrete:
+                cone = self.energy.cone(arm, self.condition)
+                res = filt.enforce(self.qdot_des, [], cone=cone)
+                h_D = self.energy.values(arm)[0]
+                rows = [self.energy.cone_row(cone, h_D, res.u, self.condition)]
+            else:
+                rows = [self.energy.row(arm, self.condition)]
+                res = filt.enforce(self.qdot_des, rows)
+            if report:
+                self._report(arm)
+        self.results[mode] = res
+        if report:
+            self.live.rows = rows
         return res.u
 
-    def torque(self, sim: ArmSim, qdot_cmd: np.ndarray) -> np.ndarray:
-        tau = -self.K * (sim.v - qdot_cmd)
-        if self.p["gravity_compensation"]:
-            tau = tau + self.robot.gravity(sim.q)
-        return tau
-
-    def advance(self, sim: ArmSim, qdot_cmd: np.ndarray) -> None:
-        """Semi-implicit Euler on the full dynamics."""
-        dt = self.p["dt"]
-        a = self.robot.forward_dynamics(sim.q, sim.v, self.torque(sim, qdot_cmd))
-        sim.v = sim.v + dt * a
-        sim.q = sim.q + dt * sim.v
+    def _report(self, arm: ArmState) -> None:
+        self.h_D, self.kinetic, _, J_h = self.energy.values(arm)
+        self.terms = self.energy.terms(arm, J_h)
 
     # -- stepping ------------------------------------------------------------------------------
+    def _pass(self) -> None:
+        """One Pinocchio pass for every arm: wrists, Jacobians, inertia, nonlinear effects,
+        gravity, and D's factor (for the dynamics, and the discrete cone)."""
+        team = self.team
+        team.update(self.Q, self.V)
+        self.P = team.wrists()
+        self.J = team.jacobians()
+        self.nle = team.nonlinear()
+        self.G = team.gravity()
+        team.factor()
+        self.D_inv = (team.inverse_mass()
+                      if self.condition.discrete and "energy" in self.modes else None)
+        r = self.P - self.p_obs
+        self.h = np.einsum("ij,ij->i", r, r) - self.r_sum**2
+
     def _step(self) -> None:
+        self._pass()
         mode = self.p["mode"]
-        cmds = {m: self.command(s, m == mode) for m, s in self.sims.items()}
-        main = self.sims[mode]
-        res = main.result
+        main = self.modes.index(mode)
+        for i, m in enumerate(self.modes):
+            self.U[i] = self.command(i, m, i == main)
+        res = self.results[mode]
         cost = res.time_us if res is not None else 0.0
         if res is not None:
             self._times.append(cost)
+            self.live.result = res
         if self.k % 100 == 0 and self._times:  # a running median is not worth a sort per step
             self._median = float(np.median(self._times[-1000:]))
-        median = self._median
-        if main.row is not None:
-            self.live.rows, self.live.result = [main.row], res
         # Each term of the energy condition (the QP after eq. 14) at the current state.
-        u = cmds[mode]
-        self.live.extra = {"h": main.h, "h_D": main.h_D, "kinetic energy": main.kinetic,
-                           **main.terms, "−q̇ᵀK q̇_d": -float(main.v @ (self.K * u)),
-                           "−γ h_D": -self.p["gamma"] * main.h_D}
-        hs = [self.sims[m].h if m in self.sims else math.nan for m in MODES]
-        gap = math.sqrt(max(main.h + self.r_sum**2, 0.0)) - self.r_sum
-        err = float(np.linalg.norm(main.v - cmds[main.mode]))
-        self.history.append((self.t, *main.q, *main.v, *cmds[main.mode], main.h, main.h_D,
-                             main.kinetic, gap, err, *hs, *main.p_wrist, cost, median),
-                            res.status if res is not None else "off")
-        for m, s in self.sims.items():
-            self.advance(s, cmds[m])
+        u, v = self.U[main], self.V[main]
+        self.live.extra = {"h": float(self.h[main]), "h_D": self.h_D,
+                           "kinetic energy": self.kinetic, **self.terms,
+                           "−q̇ᵀK q̇_d": -float(v @ (self.K * u)),
+                           "−γ h_D": -self.p["gamma"] * self.h_D}
+        hs = [float(self.h[self.modes.index(m)]) if m in self.modes else math.nan
+              for m in MODES]
+        gaps = [1e3 * self.clearance.gap(h) if math.isfinite(h) else math.nan for h in hs]
+        gap = self.clearance.gap(float(self.h[main]))
+        err = float(np.linalg.norm(v - u))
+        self.history.append((self.t, *self.Q[main], *v, *u, self.h[main], self.h_D,
+                             self.kinetic, gap, 1e3 * gap, err, *hs, *gaps, *self.P[main], cost,
+                             self._median), res.status if res is not None else "off")
+        self._advance()
+
+    def _advance(self) -> None:
+        """Semi-implicit Euler on the full dynamics of every arm, from the pass's terms."""
+        tau = -self.K * (self.V - self.U)
+        if self.p["gravity_compensation"]:
+            tau = tau + self.G
+        acc = self.team.accelerations(tau, factored=True)
+        self.V = self.V + self.p["dt"] * acc
+        self.Q = self.Q + self.p["dt"] * self.V
 
     # -- drawing -------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:
@@ -254,22 +323,24 @@ class EnergyCBF(Lesson):
                             radius=p["obstacle_radius"], drag="obstacle",
                             drag_axes=(True, True, True), label="obstacle (drag)"),
                      Polyline("wrist_path", BLUE, points=self.trail(), width=3.0)]
-        for m, sim in self.sims.items():
+        for i, m in enumerate(self.modes):
             solid = m == p["mode"]
             els.append(Robot(f"robot_{m}", MODE_COLORS[m], opacity=1.0 if solid else 0.35,
-                             urdf=URDF_PATH, q=sim.q.copy(), label=m))
+                             urdf=URDF_PATH, q=self.Q[i].copy(), label=m))
             els.append(Sphere(f"wrist_{m}", MODE_COLORS[m] if not solid else GREEN,
-                              opacity=0.45 if solid else 0.25, center=sim.p_wrist.copy(),
+                              opacity=0.45 if solid else 0.25, center=self.P[i].copy(),
                               radius=max(p["wrist_radius"], 0.005)))
         els += comparison_trails(comparison)
         return Scene(els, view="3d", center=(0.2, 0.3, 0.35), extent=1.6)
 
     def metrics(self) -> dict[str, float]:
-        out = {**super().metrics(), **self.minima(h_min="h", h_D_min="h_D", gap_min="gap")}
+        out = {**super().metrics(), **self.minima(h_min="h", h_D_min="h_D", gap_min="gap",
+                                                  gap_min_mm="gap_mm")}
         h = self.history
         if len(h):
             for m in MODES:
                 col = h[f"h_{m}"]
                 if np.all(np.isfinite(col)):
                     out[f"h_min_{m}"] = float(col.min())
-        return out
+                    out[f"gap_min_mm_{m}"] = float(h[f"gap_mm_{m}"].min())
+        return self.judged(out)

@@ -22,9 +22,12 @@ from scipy.signal import savgol_filter
 
 from . import recordings
 from .core.barriers import Row
+from .core.conditions import CONDITIONS, DISCRETE, Condition
+from .core.diagnosis import CONFLICT, NO_AUTHORITY, infeasible_reason
+from .core.distance_barrier import BrakingDistance, DistanceTerms
 from .core.lesson import Comparison, Lesson, Plot, XYPlot
 from .core.params import Param, ParamError
-from .core.safety_filter import SafetyFilter
+from .core.safety_filter import INFEASIBLE, INVALID, SafetyFilter
 from .core.scene import (
     BLACK,
     BLUE,
@@ -38,6 +41,7 @@ from .core.scene import (
     Sphere,
     comparison_trails,
 )
+from .core.verdict import Tolerance
 from .perception import ObstacleEstimator
 from .recording import Recording, RecordingError
 from .robots.cobot import Cobot, ur5_package_root, ur5_urdf_path
@@ -46,11 +50,21 @@ LIGHT_BLUE = (90, 180, 240)
 POSTURE_WEIGHT = 0.01  # ε of the joint-space regularisation: keeps the QP strictly convex
 
 TEXT = r"""
-The last lesson replays the article's experiment with the parts that make real robots hard.
-A person walks up carrying a box, moves it through the workspace of a collaborative arm that is
-tracing a straight line back and forth, pauses in its path, and leaves. A motion-capture system
-reports one corner of the box at 100 Hz. The arm here is a UR5 from example-robot-data, standing
-in for the article's FANUC CR-15iA, which has no public model.
+This lesson rebuilds the article's experiment with the parts that make real robots hard. A
+person walks up carrying a box, moves it through the workspace of a collaborative arm that is
+tracing a straight line back and forth, pauses in its path, and leaves; one corner of the box is
+tracked at 100 Hz.
+
+**Where the data come from.** The article's experiment ran on a FANUC CR-15iA, with a Vicon
+motion-capture system tracking the box's top right corner at 100 Hz, the filter generated as C++
+by CVXGEN and run on an external PC at the robot's communication rate, and joint positions
+streamed to the controller. Its recording is not public, so the shipped one is **synthetic**:
+`assets/recordings/make_box_carry.py` writes it deterministically from waypoints joined by
+quintic segments (walk up, cross the working line, pause, a quick swipe, set the box down in
+the path, push it toward the forearm, walk away), plus a postural sway, a walking bob, 1 mm of
+Gaussian marker noise and 1 % dropped samples in occlusion-like gaps. The arm is a UR5 from
+example-robot-data, standing in for the CR-15iA, which has no public model. You can load your
+own recording instead.
 
 The arm is modelled by its second-order kinematics at each control point (eq. 16),
 $\ddot p = J(q)\ddot q + \dot J(q, \dot q)\dot q$, and the filter decides the joint
@@ -61,23 +75,47 @@ $$h(d, \dot d) = \begin{cases} d, & \dot d > 0 \\ d - \dfrac{\dot d^2}{2 a_{max}
 
 Moving apart, only the distance counts; closing in, the robot must also keep the room it needs
 to brake at $a_{max}$ (Figure 12). One row per control point along the arm enters QP (18),
-which tracks the desired end-effector acceleration $u_{des}$ of a PD law on the line:
+which tracks the desired end-effector acceleration $u_{des}$ of a PD law on the line. Its
+objective alone does not fix $\ddot q$: $J$ is 3×6, so three joint directions leave the end
+effector unmoved. This lesson adds a small posture term, so the QP has one answer:
 
-$$\ddot q^\ast = \operatorname{arg\,min}_{\ddot q} \lVert u_{des} - J\ddot q - \dot J \dot q
-\rVert^2 + \epsilon \lVert \ddot q - \ddot q_{post} \rVert^2$$
+$$\ddot q^\ast = \underset{\ddot q}{\mathrm{arg\,min}}\; \lVert u_{des} - J\ddot q - \dot J
+\dot q \rVert^2 + \epsilon \lVert \ddot q - \ddot q_{post} \rVert^2$$
 
-subject to one row per control point and the joint limits:
+with $\epsilon = 0.01$ and $\ddot q_{post} = k_p (q_{home} - q) - k_d \dot q$ a PD pull toward
+the home posture ($k_p = 10\ \text{s}^{-2}$, $k_d = 2\sqrt{10}\ \text{s}^{-1}$); the article's
+eq. (18) has no such term. Subject to one row per control point $i$ and the joint limits
+(per joint here, where the article bounds the norms):
 
-$$\dot h_i \ge -\gamma h_i, \quad |\dot q| \le \dot q_{max}, \quad |\ddot q| \le \ddot q_{max}$$
+$$\dot h_i \ge -\gamma h_i, \quad |\dot q_j| \le \dot q_{max}, \quad |\ddot q_j| \le
+\ddot q_{max}$$
 
 Two practical details decide whether this works. The obstacle's velocity and acceleration come
 from noisy positions: a causal Savitzky-Golay fit differentiates them far better than finite
 differences. And the robot executes commands late by $\tau$: the predictor evaluates the
 barrier where robot and obstacle will be when the command lands.
 
+**Sampling, and the steps without an admissible input.** The filter runs every 4 ms. Written
+as above (`condition = continuous`), a row is a statement about one instant, and near
+$\dot d = 0$ it loses its grip: the input enters $\dot h$ only through $-(\dot d/a_{max})\,\ddot d$,
+which vanishes as $\dot d \to 0$ (on the opening branch $\dot h = \dot d$ has no input at all).
+When the box is held against the arm, the estimate puts the corner a centimetre or two inside
+the filter's margin while $\dot d \approx 0$, and no input in the joint limits satisfies that
+row: the QP is infeasible (about 0.5 % of the replay), the filter applies its least-violation
+answer, and the true clearance stays positive because the margin covers the estimator's error
+(its prediction is off by about 1.4 cm typically, up to 5.6 cm). A row on the opening branch
+that no input can change while $h$ rises by itself is not imposed beyond not making things
+worse; it is counted in `uncontrolled`. By default the lesson imposes each row in its
+discrete form (lesson 6): $h$ at the next step, with $\dot d' = \dot d + \mathrm{d}t\,\ddot d$
+and $d' = d + \mathrm{d}t\,\dot d'$, must be at least $(1 - \gamma\,\mathrm{d}t)\,h$ now. In the
+single number $\dot d'$ that is one exact bound, $\dot d' \ge r$, whose input coefficient
+$\mathrm{d}t\, n^\top J$ does not vanish at $\dot d = 0$; infeasible steps drop to a handful.
+Those left, and the many at other $\gamma$, are conflicts: the person pushes the box toward the
+arm faster than the joint limits let it retreat. The `reason` readout names which.
+
 **Try it.** Compare γ values in the h plot (Figure 13), turn the predictor off at a large delay
-and watch the margin shrink, switch the differentiator to finite differences, or load your own
-recording (CSV with columns t, x, y, z in metres, robot base frame).
+and watch the margin shrink, switch the differentiator to finite differences, switch the
+condition, or load your own recording (CSV with columns t, x, y, z in metres, robot base frame).
 """
 
 
@@ -95,6 +133,10 @@ class HumanReplay(Lesson):
         Param("delay", 0.1, "actuation delay τ between command and motion", "s", min=0.0,
               max=0.3, resets=True),
         Param("predictor", True, "compensate the delay with a predictor", kind="bool"),
+        Param("condition", DISCRETE, "barrier condition per control point: h at the next "
+              "control step ≥ (1 − min(γ·dt, 1))·h now (discrete, the default here), or the "
+              "article's ḣ ≥ −γh at each step (continuous)", kind="choice",
+              choices=CONDITIONS),
         Param("savgol_window", 11, "Savitzky-Golay window (odd)", "samples", kind="int",
               min=3, max=51, resets=True),
         Param("savgol_order", 2, "Savitzky-Golay polynomial order", kind="int", min=1, max=5,
@@ -128,15 +170,20 @@ class HumanReplay(Lesson):
     )
     compare_values = (1.0, 3.0, 10.0)
     compare_signal = "h_min"  # Figure 13: h over time for several γ
+    sweep_metric = "gap_min_mm"
+    tolerance = Tolerance(
+        "gap_min_mm", 1.0, "mm", "the box's true path is itself reconstructed from markers "
+        "with 1 mm noise, so a smaller overlap of the safety radius cannot be told from none",
+        gap_mm=1.0)
 
     KP, KD = 60.0, 2.0 * math.sqrt(60.0)  # end-effector PD gains of u_des
     KP_POST, KD_POST = 10.0, 2.0 * math.sqrt(10.0)  # posture PD of the regulariser
 
     def columns(self) -> tuple[str, ...]:
-        return ("t", "d_min", "h_min", "h_filter", "ddot", "closest",
+        return ("t", "d_min", "gap_mm", "h_min", "h_filter", "ddot", "closest",
                 "obstacle_x", "obstacle_y", "obstacle_z", "ee_x", "ee_y", "ee_z",
                 "ee_cmd_x", "ee_cmd_y", "ee_cmd_z", "ee_ref_x", "ee_ref_y", "ee_ref_z",
-                *(f"q{i}" for i in range(1, 7)), "filter_us")
+                *(f"q{i}" for i in range(1, 7)), "uncontrolled", "reason", "filter_us")
 
     # -- setup --------------------------------------------------------------------------------
     def _setup(self) -> None:
@@ -144,7 +191,7 @@ class HumanReplay(Lesson):
         if p["savgol_window"] % 2 == 0 or p["savgol_order"] >= p["savgol_window"]:
             raise ParamError("savgol_window", "must be odd and larger than savgol_order")
         self.robot = Cobot()  # the model is parsed once per process
-        self.ee_robot = Cobot()  # a second data set: commanded/actual EE without cache churn
+        self.cmd_robot = Cobot()  # the commanded pose, when the filter sees another one
         self.recording = _recording(p["recording"])
         self.rec_t = (self.recording.t - self.recording.t[0]) / p["speed"]
         self._truth_setup()
@@ -161,8 +208,18 @@ class HumanReplay(Lesson):
         self._q_hist = np.tile(self.q_cmd, (self.n_steps + 1, 1))
         self._v_hist = np.zeros((self.n_steps + 1, 6))
         self.h_points = np.zeros(k)
-        self.line_center = self.robot.ee(self.q_cmd, self.v_cmd)[0].copy()
+        P, _, _, vel = self.robot.points(self.q_cmd, self.v_cmd)
+        self.line_center = P[-1].copy()
+        # The filter's pass of each step: with the predictor on, the robot reaches the state
+        # the filter planned from n_delay steps later, so scoring reads the pass from then.
+        self._passes = [(P.copy(), vel.copy())] * (n_delay + 1)
         self._paths = {"cmd": [], "act": [], "ref": []}
+
+    def _configure(self) -> None:
+        p = self.p
+        names = tuple(c.name for c in self.robot.control_points)
+        self.barrier = BrakingDistance(names, self.robot.radii + p["safety_radius"], p["a_max"])
+        self.condition = Condition.make(p["condition"], "linear", p["gamma"], p["dt"])
 
     @classmethod
     def planned_duration(cls, values) -> float:
@@ -209,39 +266,19 @@ class HumanReplay(Lesson):
             self.estimator.push(self.rec_t[i], self.recording.p[i])
             self._next_sample += 1
 
-    def barrier_terms(self, q, v, p_o, v_o, a_o, margin: float = 0.0) -> dict[str, np.ndarray]:
-        """Every control point at once (eq. 17): d, ḋ, h and the QP rows A q̈ >= b.
+    def barrier_terms(self, q, v, p_o, v_o, a_o, margin: float = 0.0) -> DistanceTerms:
+        """Every control point at once (eq. 17): d, ḋ, h and the QP rows A q̈ >= b."""
+        return self.barrier.rows(*self.robot.points(q, v), p_o, v_o, a_o, self.condition,
+                                 margin)
 
-        Along ḋ <= 0, ḣ = ḋ - (ḋ/a_max) d̈ is linear in q̈; along ḋ > 0, ḣ = ḋ has no q̈ in
-        it, so that row is all zeros (and holds whenever h >= 0, since the gap is opening)."""
-        P, J, drift, vel = self.robot.points(q, v)
-        rho = self.robot.radii + (self.p["safety_radius"] + margin)
-        a_max, gamma = self.p["a_max"], self.p["gamma"]
-        r = P - p_o
-        dist = np.maximum(np.sqrt(np.einsum("ij,ij->i", r, r)), 1e-9)
-        n = r / dist[:, None]
-        v_rel = vel - v_o
-        ddot = np.einsum("ij,ij->i", n, v_rel)
-        d = dist - rho
-        closing = ddot <= 0
-        h = np.where(closing, d - ddot**2 / (2 * a_max), d)
-        c = np.einsum("ij,ij->i", n, drift - a_o) + (np.einsum("ij,ij->i", v_rel, v_rel)
-                                                     - ddot**2) / dist
-        k = np.where(closing, -ddot / a_max, 0.0)  # >= 0: pushing d̈ up raises ḣ
-        A = k[:, None] * np.einsum("ki,kij->kj", n, J)
-        lf = np.where(closing, ddot + k * c, ddot)
-        return {"d": d, "ddot": ddot, "h": h, "A": A, "lf": lf, "alpha": gamma * h,
-                "b": -gamma * h - lf}
-
-    def rows(self, terms: dict[str, np.ndarray]) -> list[Row]:
+    def rows(self, terms: DistanceTerms) -> list[Row]:
         """The same rows as objects, for the live equation panel."""
-        names = [c.name for c in self.robot.control_points]
-        return [Row(names[i], float(terms["h"][i]), float(terms["lf"][i]), terms["A"][i],
-                    float(terms["alpha"][i])) for i in range(len(names))]
+        return terms.rows.rows() if terms.rows is not None else []
 
     def _objective(self, q, v, t_eff: float) -> tuple[np.ndarray, np.ndarray]:
         """H and the unconstrained optimum of QP (18)'s objective at the filter's state."""
-        p_ee, J, drift = self.robot.ee(q, v)
+        P, Js, drifts, _ = self.robot.points(q, v)
+        p_ee, J, drift = P[-1], Js[-1], drifts[-1]  # the tool point is the end effector
         p_ref, v_ref, a_ref = self.reference(t_eff)
         u_des = a_ref + self.KP * (p_ref - p_ee) + self.KD * (v_ref - J @ v)
         qdd_post = self.KP_POST * (self.robot.q_home - q) - self.KD_POST * v
@@ -263,17 +300,23 @@ class HumanReplay(Lesson):
             p_o, v_o, a_o = self.estimator.predict(self.t + p["delay"])
         else:
             p_o, v_o, a_o = self.estimator.estimate()
-        terms = self.barrier_terms(q_f, v_f, p_o, v_o, a_o, p["margin"])
+        P, J, drift, vel = self.robot.points(q_f, v_f)  # the step's one kinematics pass
+        terms = self.barrier.rows(P, J, drift, vel, p_o, v_o, a_o, self.condition, p["margin"])
+        ee_filter = P[-1].copy()
         H, u_ref = self._objective(q_f, v_f, t_eff)
         dt = p["dt"]
         lo = np.maximum(-p["qddot_max"], (-p["qdot_max"] - self.v_cmd) / dt)
         hi = np.minimum(p["qddot_max"], (p["qdot_max"] - self.v_cmd) / dt)
         self.filter.set_box(np.minimum(lo, hi), np.maximum(lo, hi))
-        res = self.filter.solve(u_ref, terms["A"], terms["b"], H=H)
-        self.h_points = terms["h"]
+        res = self.filter.enforce(u_ref, [terms.rows], H=H)
+        self.h_points = terms.h
         self.live.result = res
         self.live.defer_rows(lambda: self.rows(terms))
-        self._record(res, t_eff)
+        reason = (infeasible_reason(terms.rows.A, res)
+                  if res.status in (INFEASIBLE, INVALID) else 0)
+        self._passes.pop(0)
+        self._passes.append((P.copy(), vel.copy()))  # now [pass k - n_delay, ..., pass k]
+        self._record(res, terms, reason, ee_filter)
         self.v_cmd = self.v_cmd + dt * res.u
         self.q_cmd = self.q_cmd + dt * self.v_cmd
         self._q_hist[self.k + 1], self._v_hist[self.k + 1] = self.q_cmd, self.v_cmd
@@ -282,18 +325,28 @@ class HumanReplay(Lesson):
         j = max(self.k - self.n_delay, 0)
         return self._q_hist[j], self._v_hist[j]
 
-    def _record(self, res, t_eff: float) -> None:
+    def _actual_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Control points and their velocities of the robot as it really is now: the filter's
+        own pass n_delay steps ago (predictor on), or this step's (predictor off: the filter
+        reasons about the delayed measurement, which is the actual robot)."""
+        return self._passes[0] if self.p["predictor"] else self._passes[-1]
+
+    def _record(self, res, terms: DistanceTerms, reason: int, ee_filter: np.ndarray) -> None:
         """Score against the truth: the actual (delayed) robot and the obstacle's real path."""
-        q_a, v_a = self._actual()
+        q_a, _ = self._actual()
+        P_a, vel_a = self._actual_points()
         p_true, v_true = self._truth(self.t)
-        true = self.barrier_terms(q_a, v_a, p_true, v_true, np.zeros(3))
-        ds, ddots, hs = true["d"], true["ddot"], true["h"]
-        i = int(np.argmin(ds))
-        ee_act = self.ee_robot.ee(q_a, v_a)[0]
-        ee_cmd = self.ee_robot.ee(self.q_cmd, self.v_cmd)[0]
+        true = self.barrier.values(P_a, vel_a, p_true, v_true)
+        i = int(np.argmin(true.d))
+        if self.p["predictor"] or self.n_delay == 0:
+            ee_cmd = ee_filter
+        else:
+            ee_cmd = self.cmd_robot.ee(self.q_cmd, self.v_cmd)[0]
         ee_ref = self.reference(self.t)[0]
-        self.history.append((self.t, ds[i], hs.min(), self.h_points.min(), ddots[i], i,
-                             *p_true, *ee_act, *ee_cmd, *ee_ref, *q_a, res.time_us), res.status)
+        d_min = float(true.d[i])
+        self.history.append((self.t, d_min, 1e3 * d_min, true.h.min(), self.h_points.min(),
+                             true.ddot[i], i, *p_true, *P_a[-1], *ee_cmd, *ee_ref, *q_a,
+                             terms.uncontrolled, reason, res.time_us), res.status)
 
     # -- drawing ---------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:
@@ -305,8 +358,8 @@ class HumanReplay(Lesson):
         return np.column_stack([h[f"{prefix}_x"], h[f"{prefix}_y"], h[f"{prefix}_z"]])
 
     def scene(self, comparison: list[Comparison] | None = None) -> Scene:
-        q_a, v_a = self._actual()
-        P, _, _, _ = self.robot.points(q_a, v_a)
+        q_a, _ = self._actual()
+        P, _ = self._actual_points()
         colors = np.array([_h_color(h) for h in self.h_points], dtype=np.uint8)
         p_true, _ = self._truth(self.t)
         j = max(0, min(self._next_sample - 1, len(self.rec_t) - 1))
@@ -360,10 +413,15 @@ class HumanReplay(Lesson):
             # Figure 13's "distance kept": the mean clearance, counting up to 0.5 m only, so the
             # seconds with the person far away do not dominate.
             out["clearance_mean"] = float(np.mean(np.minimum(h["d_min"], 0.5)))
+            out["gap_min_mm"] = 1e3 * out["d_min"]
             ref = self._path("ee_ref")
             out["tracking_rms"] = float(np.sqrt(np.mean(np.sum((self._path("ee") - ref) ** 2,
                                                                axis=1))))
-        return out
+            reason = h["reason"]
+            out["infeasible_no_authority"] = float((reason == NO_AUTHORITY).sum())
+            out["infeasible_conflict"] = float((reason == CONFLICT).sum())
+            out["uncontrolled_steps"] = float((h["uncontrolled"] > 0).sum())
+        return self.judged(out)
 
 
 def _recording(ref: str) -> Recording:

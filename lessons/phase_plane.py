@@ -5,15 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from .core.barriers import (
-    ALPHAS,
     AxisLower,
     AxisUpper,
     LowerPositionBraking,
     Row,
     UpperPositionBraking,
-    class_k,
-    stack,
 )
+from .core.conditions import ALPHAS, CONDITIONS, Condition
+from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
 from .core.safety_filter import INFEASIBLE, INVALID, SafetyFilter
@@ -33,6 +32,7 @@ from .core.scene import (
     lift,
 )
 from .core.systems import DoubleIntegrator
+from .core.verdict import Tolerance
 
 TEXT = r"""
 A cart on a rail obeys $\ddot p = u$: the input is an acceleration. We want its position and
@@ -41,24 +41,52 @@ box is safe. A cart close to $p_M$ and still moving right cannot stop in time: t
 can still save are those from which full braking $u_m$ ends at rest before the wall.
 
 That gives four barriers (eq. 5). The braking ones bend the box corners into parabolas through
-$p_D = p_M + v_M^2/(2u_m)$ and $p_d = p_m + v_m^2/(2u_M)$, the safe set of Figure 2:
+$p_D = p_M + v_M^2/(2u_m)$ and $p_d = p_m + v_m^2/(2u_M)$, the safe set of Figure 2. Each has
+two branches, joined without a kink at $v = 0$:
 
-$$h_1 = p_M - p + \frac{v^2}{2 u_m} \; (v > 0), \qquad
-h_2 = p - p_m - \frac{v^2}{2 u_M} \; (v \le 0)$$
+$$h_1 = \begin{cases} p_M - p + \dfrac{v^2}{2 u_m}, & v > 0 \\ p_M - p, & v \le 0
+\end{cases} \qquad h_2 = \begin{cases} p - p_m, & v > 0 \\ p - p_m - \dfrac{v^2}{2 u_M},
+& v \le 0 \end{cases}$$
 
 $$h_3 = v_M - v, \qquad h_4 = v - v_m$$
 
 Each one becomes a row of a small QP that changes the desired input $u_{des}$ as little as
 possible (eq. 3):
 
-$$u^\ast = \operatorname{arg\,min}_{u_m \le u \le u_M} (u - u_{des})^2 \quad \text{s.t.} \quad
-\dot h_i = \frac{\partial h_i}{\partial x}\big(f(x) + g(x)u\big) \ge -\alpha(h_i)$$
+$$u^\ast = \underset{u_m \le u \le u_M}{\mathrm{arg\,min}}\; (u - u_{des})^2 \quad
+\text{s.t.} \quad \dot h_i = \frac{\partial h_i}{\partial x}\big(f(x) + g(x)u\big) \ge
+-\alpha(h_i), \; i = 1..4$$
+
+**What the guarantee promises, and where sampling breaks it.** In continuous time the four
+conditions keep every $h_i \ge 0$ for ever. Here the filter decides $u$ once per step and holds
+it for $\mathrm{d}t$; the cart itself is integrated exactly over the step (zero-order hold:
+$p' = p + v\,\mathrm{d}t + u\,\mathrm{d}t^2/2$, $v' = v + u\,\mathrm{d}t$), so any dip is the
+condition's own. Two things go wrong at a wall. The braking barrier is concave: the condition
+sees only its slope at the sample, the held input then carries the cart a little further than
+the slope predicted. Worse, at rest on the wall $h_1 = p_M - p$ and its row $\partial h_1/
+\partial x\, g = v/u_m$ vanishes: no input changes $\dot h_1$, so once $h_1$ has slipped below
+zero the QP has no admissible input. With the article's scene ($u_{des} = -1$) this never
+happens; push into the wall at the input limit ($u_{des} = u_M$) and, at $\gamma = 5$, most
+steps are marked infeasible and the cart creeps through $p_M$ by millimetres in a few seconds.
+
+**The discrete condition** (ref. [10], lesson 6) asks the held step itself to stay safe:
+$h_i(x_{k+1}) \ge (1 - \lambda)\, h_i(x_k)$ with $\lambda = \min(\gamma\,\mathrm{d}t, 1)$, $x_{k+1}$
+the exact next state. Through $p'$ the input acts on $h_1$ even at $v = 0$, and because $h_1$,
+$h_2$ are concave the admissible inputs are an interval, which the barrier computes exactly
+(including the instant inside the step where the cart may stop). Pushing into either wall, the
+cart then stays on the safe side to round-off with no infeasible step, on any bounds with
+$\gamma\,|v_m| \ge |u_m|$ and $\gamma\, v_M \ge u_M$ (tested for $\gamma$ from 1 to 25).
+
+That last proviso is the article's warning about several barriers at once: $h_4$ lets $v$ fall
+no faster than $\gamma (v - v_m)$, so braking at full $u_m$ near $v = 0$ needs
+$\gamma |v_m| \ge |u_m|$; below that, $h_1$ and $h_4$ can ask for inputs that exclude each
+other, under either condition. The red marks and the `reason` column say which case a step
+was.
 
 **Try it.** Drag the white start marker in the phase plane. Raise $\gamma$ and watch the state
 ride closer to the boundary before the filter steps in; lower it and the filter brakes early
-(Figure 3 shows three values at once). Shrink $u_M$ and the lower-left parabola widens. Some
-bound combinations have no admissible input at all near the walls: those steps are marked
-in red and counted, and the filter applies its documented relaxed fallback instead of failing.
+(Figure 3 shows three values at once). Shrink $u_M$ and the lower-left parabola widens. Set
+$u_{des} = 5$ and compare the two conditions.
 """
 
 
@@ -82,8 +110,11 @@ class PhasePlane(Lesson):
         Param("p0", 0.0, "initial position", "m", min=-5.0, max=5.0, resets=True),
         Param("v0", 0.0, "initial velocity", "m/s", min=-5.0, max=5.0, resets=True),
         Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS),
-        Param("dt", 0.001, "integration step (forward Euler)", "s", min=1e-4, max=0.05,
-              resets=True),
+        Param("condition", "continuous", "barrier condition: the article's ḣ ≥ −α(h) at each "
+              "sample (continuous), or h(x_{k+1}) ≥ h(x_k) − dt·α(h) over the held step "
+              "(discrete, ref. [10])", kind="choice", choices=CONDITIONS),
+        Param("dt", 0.001, "control period; the plant is integrated exactly over it (u held "
+              "constant: zero-order hold)", "s", min=1e-4, max=0.05, resets=True),
         Param("duration", 5.0, "simulated time", "s", min=0.01, max=120.0, resets=True),
     )
     plots = (
@@ -92,9 +123,14 @@ class PhasePlane(Lesson):
         Plot("barriers", ("h1", "h2", "h3", "h4"), "m, m/s"),
     )
     compare_values = (1.0, 5.0, 25.0)
+    tolerance = Tolerance(
+        "h_min", 1e-9, "m or m/s", "the plant is integrated exactly (zero-order hold), so "
+        "anything below round-off is the condition's own leak, not integration noise",
+        gap_mm=1e-6)
 
     def columns(self) -> tuple[str, ...]:
-        return ("t", "p", "v", "u_des", "u", "h1", "h2", "h3", "h4", "filter_us")
+        return ("t", "p", "v", "u_des", "u", "h1", "h2", "h3", "h4", "gap_mm", "reason",
+                "filter_us")
 
     def _setup(self) -> None:
         self.system = DoubleIntegrator()
@@ -109,24 +145,26 @@ class PhasePlane(Lesson):
             AxisUpper(1, p["v_max"], name="h3"),
             AxisLower(1, p["v_min"], name="h4"),
         )
-        self.alpha = class_k(p["alpha"], p["gamma"])
+        self.condition = Condition.make(p["condition"], p["alpha"], p["gamma"], p["dt"])
         self.filter = SafetyFilter(1, 4, p["u_min"], p["u_max"])
         self._u_des = np.array([p["u_des"]])
 
     def rows(self) -> list[Row]:
-        return [b.row(self.system, self.x, self.alpha) for b in self.barriers]
+        return [b.row(self.system, self.x, self.condition) for b in self.barriers]
 
     def _step(self) -> None:
         rows = self.rows()
-        A, b = stack(rows)
-        res = self.filter.solve(self._u_des, A, b)
+        res = self.filter.enforce(self._u_des, rows)
         self.live.rows, self.live.result = rows, res
+        reason = 0
         if res.status in (INFEASIBLE, INVALID):
             self.bad_states.append((self.x[0], self.x[1]))
+            reason = infeasible_reason(np.array([[r.lg_h[0]] for r in rows]), res)
         u = float(res.u[0])
-        self.history.append((self.t, self.x[0], self.x[1], self._u_des[0], u,
-                             *(r.h for r in rows), res.time_us), res.status)
-        self.x = self.system.euler(self.x, res.u, self.p["dt"])
+        hs = [r.h for r in rows]
+        self.history.append((self.t, self.x[0], self.x[1], self._u_des[0], u, *hs,
+                             1e3 * min(hs[0], hs[1]), reason, res.time_us), res.status)
+        self.x = self.system.step(self.x, res.u, self.p["dt"])
 
     # -- geometry -------------------------------------------------------------------------------
     def safe_set_polygon(self, samples: int = 80) -> np.ndarray:
@@ -186,4 +224,6 @@ class PhasePlane(Lesson):
             out["h_min"] = float(hs.min())
             out["p_min_reached"] = float(h["p"].min())
             out["margin_to_p_min"] = float(h["p"].min() - self.p["p_min"])
-        return out
+            out["margin_to_p_max"] = float(self.p["p_max"] - h["p"].max())
+            out["gap_min_mm"] = float(h["gap_mm"].min())
+        return self.judged(out)

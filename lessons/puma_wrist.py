@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from .core.barriers import ALPHAS, Row, class_k
+from .core.barriers import Row, SquaredDistance
+from .core.conditions import ALPHAS, Condition
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
 from .core.safety_filter import SafetyFilter
@@ -22,22 +23,25 @@ from .core.scene import (
     Sphere,
     comparison_trails,
 )
+from .core.verdict import Tolerance
 from .robots.puma560 import URDF_PATH, Puma560
 
 TEXT = r"""
 Now the point to protect is the wrist center $p(q)$ of a six-joint PUMA 560, and the input is
-the joint velocity vector, which we assume the robot tracks perfectly: $\dot q = u$. A sphere of
-radius $R_w$ around the wrist must stay clear of an obstacle sphere of radius $R$ at $p_{obs}$,
-which gives eq. (9):
+the joint velocity vector, which we assume the robot tracks perfectly: $\dot q = u$ (eq. 1 with
+$f = 0$, $g = I$). A sphere of radius $R_w$ around the wrist must stay clear of an obstacle
+sphere of radius $R$ at $p_{obs}$, which gives eq. (9):
 
 $$h(q) = \lVert p(q) - p_{obs} \rVert^2 - (R + R_w)^2$$
 
-The chain rule through the translational Jacobian $J(q)$ (the upper 3×6 block, from Pinocchio)
-gives the barrier's gradient in joint space, eq. (11), and the QP (12) on the joint velocities:
+Since $\dot p = J(q)\dot q$ with the translational Jacobian $J(q)$ (the upper 3×6 block, from
+Pinocchio), the rate is eq. (10), $\dot h = 2(p - p_{obs})^\top J(q)\, u$, and the barrier's
+gradient in joint space is eq. (11). The filter is QP (12), here with the companion code's
+bound of $\dot q_{max}$ on every joint:
 
 $$J_h(q) = 2 (p - p_{obs})^\top J(q)$$
 
-$$\dot q^\ast = \operatorname{arg\,min}_{|\dot q_i| \le \dot q_{max}}
+$$\dot q^\ast = \underset{|\dot q_i| \le \dot q_{max}}{\mathrm{arg\,min}}\;
 \lVert \dot q - \dot q_{des} \rVert^2 \quad \text{s.t.} \quad J_h(q)\, \dot q \ge -\alpha(h(q))$$
 
 The wrist center does not move when joints 4 to 6 turn, so those columns of $J_h$ are zero and
@@ -45,6 +49,13 @@ the filter never touches their commands. The surface gap between the two spheres
 $d = \sqrt{h + (R + R_w)^2} - (R + R_w)$. In the article's scene (base joint driven at 1 rad/s,
 $\gamma = 5$) the smallest $h$ is about $1.3 \cdot 10^{-3}\,\text{m}^2$; that is a gap of
 **3.2 mm**, not the 3.2 cm printed in the article.
+
+**What the guarantee promises, and sampling.** For $\dot q = u$ in continuous time, $h$ stays
+positive for every $\gamma$. The filter here holds $\dot q$ for each 1 ms step, along which the
+wrist moves on a slightly curved arc, not on the straight line the condition's slope assumes,
+so the sampled loop could lose a little. It does not, measurably: up to $\gamma = 200$ the gap
+stays positive (the verdict forgives 0.001 mm). What breaks this lesson's promise is its
+assumption that the arm tracks the command exactly; lesson 4 drops it.
 
 **Try it.** Drag the red obstacle anywhere in 3D, change $\gamma$, or switch the nominal motion
 to *target*: the wrist then follows a resolved-rate law toward the orange target (drag it too),
@@ -97,6 +108,11 @@ class PumaWrist(Lesson):
     )
     compare_values = (1.0, 5.0, 20.0)
     compare_signal = "h"
+    sweep_metric = "gap_min_mm"
+    tolerance = Tolerance(
+        "gap_min_mm", 1e-3, "mm", "the wrist moves along a curve during a step (p(q) is not "
+        "affine), so the sampled condition could dip by O(dt²); none seen below +0.0006 mm "
+        "up to γ = 200", gap_mm=1e-3)
 
     def columns(self) -> tuple[str, ...]:
         return ("t", *(f"q{i}" for i in JOINTS), *(f"u{i}" for i in JOINTS),
@@ -112,9 +128,10 @@ class PumaWrist(Lesson):
 
     def _configure(self) -> None:
         p = self.p
-        self.alpha = class_k(p["alpha"], p["gamma"])
+        self.condition = Condition.make("continuous", p["alpha"], p["gamma"], p["dt"])
         self.p_obs = np.array(p["obstacle"], dtype=float)
         self.r_sum = p["obstacle_radius"] + p["wrist_radius"]
+        self.clearance = SquaredDistance(self.p_obs, self.r_sum)
         self.filter.set_box(-p["qdot_max"], p["qdot_max"])
         self.target = np.array(p["target"], dtype=float)
 
@@ -130,15 +147,14 @@ class PumaWrist(Lesson):
         return u
 
     def row(self) -> Row:
-        d = self.p_wrist - self.p_obs
-        h = float(d @ d) - self.r_sum**2
-        return Row("h", h, 0.0, 2.0 * d @ self.J, self.alpha(h))
+        """Eq. (9)-(11): the clearance barrier on the wrist, J_h = 2(p - p_obs)ᵀJ(q)."""
+        return self.clearance.through(self.p_wrist, self.J, self.condition)
 
     def _step(self) -> None:
         u_des = self.u_desired()
         row = self.row()
         if self.p["filter_on"]:
-            res = self.filter.solve(u_des, row.lg_h.reshape(1, 6), np.array([row.b]))
+            res = self.filter.enforce(u_des, [row])
             u = res.u
             self.live.rows, self.live.result = [row], res
             status, cost = res.status, res.time_us
@@ -147,7 +163,7 @@ class PumaWrist(Lesson):
             self.live.rows, self.live.result = [row], None
             status, cost = "off", 0.0
         self.u = u
-        gap = math.sqrt(max(row.h + self.r_sum**2, 0.0)) - self.r_sum
+        gap = self.clearance.gap(row.h)
         self.history.append((self.t, *self.q, *u, *u_des, row.h, gap, gap * 1e3,
                              *self.p_wrist, cost), status)
         self.q = self.q + self.p["dt"] * u
@@ -175,5 +191,5 @@ class PumaWrist(Lesson):
         return Scene(els, view="3d", center=(0.2, 0.3, 0.35), extent=1.6)
 
     def metrics(self) -> dict[str, float]:
-        return {**super().metrics(),
-                **self.minima(h_min="h", gap_min="gap", gap_min_mm="gap_mm")}
+        return self.judged({**super().metrics(),
+                            **self.minima(h_min="h", gap_min="gap", gap_min_mm="gap_mm")})

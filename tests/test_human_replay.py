@@ -102,3 +102,92 @@ def test_safe_set_boundary_figure_12():
     assert np.all(d[ddot > 0] == 0)
     i = np.argmin(np.abs(ddot + 1.0))
     assert d[i] == pytest.approx(ddot[i] ** 2 / 4.0)
+
+
+# -- the text's claims about sampling, infeasible steps and the data -------------------------------
+@pytest.fixture(scope="module")
+def conditions():
+    """The default replay under both conditions, with the predictor's error recorded."""
+    out = {}
+    for condition in ("discrete", "continuous"):
+        L = HumanReplay(condition=condition)
+        errors = []
+        while L.step():
+            if L.estimator.ready and L.k % 5 == 0:
+                p_o = L.estimator.predict(L.t + L.p["delay"])[0]
+                errors.append(float(np.linalg.norm(p_o - L._truth(L.t + L.p["delay"])[0])))
+        out[condition] = (L, np.array(errors))
+    return out
+
+
+def test_infeasible_steps_are_few_by_default_and_explained(conditions):
+    """Issue 10's target: at most 0.5 % of the default run infeasible, each with its reason."""
+    L, _ = conditions["discrete"]
+    assert L.p["condition"] == "discrete"  # the default
+    m = L.metrics()
+    assert m["infeasible_steps"] <= 0.005 * m["steps"]
+    assert m["infeasible_steps"] == m["infeasible_no_authority"] + m["infeasible_conflict"]
+    assert m["uncontrolled_steps"] == 0  # the discrete rows keep their input
+
+
+def test_continuous_rows_lose_their_input_near_zero_closing_speed(conditions):
+    """The text: written as ḣ >= -γh, about 0.5 % of the replay has no admissible input, on
+    rows whose input coefficient -ḋ/a_max nᵀJ has all but vanished; some opening-branch rows
+    with no input at all are only asked not to get worse."""
+    L, _ = conditions["continuous"]
+    m = L.metrics()
+    assert 0.002 * m["steps"] < m["infeasible_steps"] < 0.01 * m["steps"]
+    assert m["infeasible_steps"] > 3 * conditions["discrete"][0].metrics()["infeasible_steps"]
+    assert m["uncontrolled_steps"] > 0
+    bad = np.array(L.history.status) == "infeasible"
+    assert np.all(L.history["h_filter"][bad] < 0)  # inside the filter's margin
+    assert np.all(np.abs(L.history["ddot"][bad]) < 0.5)
+
+
+def test_the_margin_covers_the_estimators_error(conditions):
+    """The text: the true clearance stays positive under both conditions; the predictor is
+    off by about 1.4 cm typically and a few cm at worst, the size of the 5 cm margin."""
+    for L, errors in conditions.values():
+        assert L.metrics()["d_min"] > 0 and L.metrics()["within_tolerance"] == 1.0
+        assert 0.005 < np.median(errors) < 0.025
+        assert np.percentile(errors, 99) < L.p["margin"] < 1.5 * errors.max()
+
+
+def test_the_recording_is_synthetic_and_says_how_it_is_made():
+    """The text says what the data are, as the recording's README and the generator do."""
+    text = HumanReplay.text
+    assert "**synthetic**" in text and "make_box_carry.py" in text and "CR-15iA" in text
+    folder = recordings.shipped_path(recordings.DEFAULT).parent
+    assert "**Synthetic.**" in (folder / "README.md").read_text()
+    assert (folder / "make_box_carry.py").is_file()
+    assert recordings.SHIPPED[recordings.DEFAULT].startswith("Synthetic")
+
+
+def test_qp_18_objective_is_what_the_text_defines():
+    """ε = 0.01 and q̈_post = k_p (q_home - q) - k_d q̇ with k_p = 10, k_d = 2√10: the QP's H and
+    u_ref minimise ‖u_des - Jq̈ - J̇q̇‖² + ε‖q̈ - q̈_post‖² exactly."""
+    from lessons import human_replay as hr
+    assert hr.POSTURE_WEIGHT == 0.01 and HumanReplay.KP_POST == 10.0
+    assert pytest.approx(2 * np.sqrt(10.0)) == HumanReplay.KD_POST
+    assert "\\epsilon = 0.01" in HumanReplay.text and "k_p = 10" in HumanReplay.text
+    L = HumanReplay(duration=0.1)
+    rng = np.random.default_rng(0)
+    q, v = L.robot.q_home + 0.1 * rng.normal(size=6), rng.normal(size=6)
+    H, u_ref = L._objective(q, v, 0.3)
+    p_ee, J, drift = L.robot.ee(q, v)
+    p_ref, v_ref, a_ref = L.reference(0.3)
+    u_des = a_ref + L.KP * (p_ref - p_ee) + L.KD * (v_ref - J @ v)
+    post = L.KP_POST * (L.robot.q_home - q) - L.KD_POST * v
+
+    def cost(a):
+        return np.sum((u_des - J @ a - drift) ** 2) + 0.01 * np.sum((a - post) ** 2)
+
+    for _ in range(5):
+        a = u_ref + rng.normal(size=6)
+        assert cost(a) - cost(u_ref) == pytest.approx(0.5 * (a - u_ref) @ H @ (a - u_ref))
+
+
+def test_gap_column_is_the_true_distance_in_mm(conditions):
+    L, _ = conditions["discrete"]
+    np.testing.assert_allclose(L.history["gap_mm"], 1e3 * L.history["d_min"])
+    assert L.metrics()["gap_min_mm"] == pytest.approx(1e3 * L.metrics()["d_min"])

@@ -1,4 +1,5 @@
-"""Lessons 1 and 2 reproduce the article's claims (Figures 2-5)."""
+"""Lessons 1 and 2 reproduce the article's claims (Figures 2-5), and their texts' claims about
+the continuous and the discrete condition hold on their own numbers."""
 
 from __future__ import annotations
 
@@ -6,15 +7,17 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from lessons import REGISTRY
+from lessons.core.diagnosis import NO_AUTHORITY
 from lessons.core.safety_filter import INFEASIBLE
 from lessons.disk_2d import Disk2D, clip_half_plane
 from lessons.phase_plane import PhasePlane
 
-# Forward Euler with dt = 1 ms lets h dip below zero by O(dt) near a boundary where the
-# barrier loses control authority (v -> 0 at the braking parabola); we allow this much.
-PHASE_TOL = 1e-3  # m
+# The lesson's own verdict: with exact zero-order-hold integration only round-off is forgiven.
+PHASE_TOL = PhasePlane.tolerance.value
 
 
 @pytest.fixture(scope="module")
@@ -23,12 +26,15 @@ def phase_runs():
 
 
 def test_phase_plane_stays_in_safe_set(phase_runs):
+    """The article's scene (u_des = -1, Figure 3) never leaves the safe set, not even by
+    round-off, under the continuous condition."""
     for g, h in phase_runs.items():
         p, v = h["p"], h["v"]
         assert p.min() >= -1 - PHASE_TOL and p.max() <= 1 + PHASE_TOL, g
         assert v.min() >= -1 - PHASE_TOL and v.max() <= 1 + PHASE_TOL, g
         hs = np.column_stack([h[c] for c in ("h1", "h2", "h3", "h4")])
         assert hs.min() >= -PHASE_TOL, g
+        assert h.status.count(INFEASIBLE) == 0
 
 
 def test_phase_plane_input_box_holds(phase_runs):
@@ -63,14 +69,65 @@ def test_phase_plane_braking_points_and_safe_set():
     assert L.braking_points()[0] == pytest.approx(0.75)
 
 
-def test_phase_plane_infeasible_steps_are_reported_not_hidden():
-    L = PhasePlane(gamma=100.0)
+def test_continuous_condition_leaks_at_the_wall_and_says_why():
+    """The text: pushing into the wall at the input limit, most steps are infeasible (the
+    braking row loses its input at rest on the wall) and the cart creeps through p_M by
+    millimetres; the leak is reported, marked and explained, never hidden."""
+    L = PhasePlane(gamma=5.0, u_des=5.0, duration=8.0)
     L.run()
+    m = L.metrics()
     n = L.infeasible_count()
-    assert n > 0
+    assert n > 0.5 * L.n_steps
+    assert -m["h_min"] > 1e-3 and m["margin_to_p_max"] < -1e-3 and m["within_tolerance"] == 0
     assert len(L.bad_states) == n == L.history.status.count(INFEASIBLE)
-    assert np.all(np.isfinite(L.history.matrix()))
     assert L.scene().by_name()["infeasible"].points.shape == (n, 3)
+    reasons = L.history["reason"][np.array(L.history.status) == INFEASIBLE]
+    assert (reasons == NO_AUTHORITY).mean() > 0.4  # at rest on the wall: no authority
+    assert np.all(np.isfinite(L.history.matrix()))
+
+
+def test_discrete_condition_holds_the_wall_where_the_continuous_one_leaks():
+    for u_des in (5.0, -5.0, 50.0):
+        L = PhasePlane(gamma=5.0, u_des=u_des, duration=8.0, condition="discrete")
+        L.run()
+        m = L.metrics()
+        assert m["h_min"] >= -1e-9 and m["infeasible_steps"] == 0, u_des
+        assert m["within_tolerance"] == 1.0
+        assert min(m["margin_to_p_max"], m["margin_to_p_min"]) < 1e-6  # it does reach the wall
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(p_min=st.floats(-3.0, -0.05), p_max=st.floats(0.05, 3.0), v_min=st.floats(-3.0, -0.05),
+       v_max=st.floats(0.05, 3.0), u_min=st.floats(-20.0, -0.1), u_max=st.floats(0.1, 20.0),
+       push=st.floats(0.1, 2.0), toward_max=st.booleans(), gamma=st.floats(1.0, 25.0),
+       start=st.floats(-0.5, 0.5))
+def test_discrete_condition_on_random_bounds(p_min, p_max, v_min, v_max, u_min, u_max, push,
+                                             toward_max, gamma, start):
+    """Issue 10's target: min h >= -1e-9 and no infeasible step on random bounds, u_des
+    constant and pushing into a wall, γ from 1 to 25, wherever the rows can be met together
+    (the text's proviso γ|v_m| >= |u_m|, γ v_M >= u_M)."""
+    gamma = max(gamma, -u_min / -v_min, u_max / v_max)
+    if gamma > 25.0:
+        return
+    u_des = push * (u_max if toward_max else u_min)
+    p0 = start * (p_max if start > 0 else -p_min)
+    L = PhasePlane(gamma=gamma, condition="discrete", p_min=p_min, p_max=p_max, v_min=v_min,
+                   v_max=v_max, u_min=u_min, u_max=u_max, u_des=u_des, p0=p0, v0=0.0,
+                   duration=3.0)
+    L.run()
+    m = L.metrics()
+    assert m["h_min"] >= -1e-9 and m["infeasible_steps"] == 0
+
+
+def test_several_barriers_can_conflict_under_either_condition():
+    """The text's proviso, shown: with γ|v_m| < |u_m|, braking for h1 near v = 0 needs a
+    deceleration that h4 forbids, and the steps say "conflict"."""
+    L = PhasePlane(gamma=16.0, condition="discrete", p_min=-1.86, p_max=2.76, v_min=-0.167,
+                   v_max=1.61, u_min=-9.24, u_max=1.34, u_des=1.64, duration=4.0)
+    assert 16.0 * 0.167 < 9.24
+    L.run()
+    assert L.infeasible_count() > 0
+    assert set(L.history["reason"][np.array(L.history.status) == INFEASIBLE]) == {2.0}
 
 
 def test_phase_plane_incompatible_bounds_still_run():
@@ -83,9 +140,10 @@ def test_phase_plane_incompatible_bounds_still_run():
 
 def test_phase_plane_alpha_choices_run_safe():
     for alpha in ("cubic", "atan"):
-        L = PhasePlane(alpha=alpha, gamma=5.0)
-        L.run()
-        assert L.metrics()["h_min"] >= -PHASE_TOL
+        for condition in ("continuous", "discrete"):
+            L = PhasePlane(alpha=alpha, gamma=5.0, condition=condition)
+            L.run()
+            assert L.metrics()["h_min"] >= -PHASE_TOL
 
 
 # -- disk-2d -----------------------------------------------------------------------------------
@@ -122,6 +180,48 @@ def test_disk_smaller_gamma_keeps_more_distance(disk_runs):
     assert d[-1] < 0.01
 
 
+def test_squared_form_is_the_more_conservative_one():
+    """Lesson 2's text: at equal γ the squared form allows the slower approach,
+    ṙ >= -γ(r - R)(r + R)/(2r) against the distance form's -γ(r - R), so it keeps the point
+    farther from the disk; read off the lesson's own rows and runs."""
+    for g in (0.5, 1.0, 5.0):
+        sq, di = Disk2D(gamma=g), Disk2D(gamma=g, barrier="distance")
+        for L in (sq, di):
+            L.run()
+        assert sq.metrics()["dist_min"] > di.metrics()["dist_min"], g
+    L = Disk2D(gamma=2.0)
+    R = L.p["radius"]
+    for r in (0.31, 0.5, 1.0, 3.0):
+        x = L.barrier.center + r * np.array([0.6, 0.8])
+        n = (x - L.barrier.center) / r
+        rates = []
+        for form in ("squared", "distance"):
+            L.set(barrier=form)
+            L.x = x
+            row = L.row()
+            rates.append(row.b / float(row.lg_h @ n))  # slowest radial speed the row allows
+        assert rates[0] == pytest.approx(-2.0 * (r - R) * (r + R) / (2 * r))
+        assert rates[1] == pytest.approx(-2.0 * (r - R))
+        assert rates[0] > rates[1]  # a slower approach
+
+
+@pytest.mark.parametrize("form", ["squared", "distance"])
+def test_disk_sampling_costs_nothing_even_between_samples(form):
+    """Lesson 2's text: with γ·dt <= 1 the held step keeps h > 0 at every instant. Coarse
+    steps and large γ, checked along every segment, not only at the samples."""
+    for dt, g in ((0.05, 20.0), (0.02, 50.0), (0.001, 200.0)):
+        L = Disk2D(gamma=g, dt=dt, barrier=form, obstacle=(1.0, 1.1), duration=4.0)
+        L.run()
+        xy = np.column_stack([L.history["x"], L.history["y"]])
+        a, b = xy[:-1], xy[1:]
+        c = np.array(L.p["obstacle"])
+        s = np.clip(np.einsum("ij,ij->i", c - a, b - a)
+                    / np.maximum(np.einsum("ij,ij->i", b - a, b - a), 1e-300), 0.0, 1.0)
+        closest = np.linalg.norm(a + s[:, None] * (b - a) - c, axis=1)
+        assert closest.min() > L.p["radius"], (dt, g)
+        assert L.metrics()["within_tolerance"] == 1.0
+
+
 def test_disk_filter_equals_closed_form_projection(disk_runs):
     """With the box slack, u* is the KKT projection of u_des onto the CBF half-plane."""
     L = Disk2D(gamma=5.0, u_max=20.0, k=1.0)
@@ -155,7 +255,7 @@ def test_every_lesson_has_text_plots_and_valid_scene():
         L = cls(duration=0.1)
         L.run()
         assert "$$" in L.text and len(L.text) > 400
-        scene = L.scene(comparison=L.comparison(values=(1.0,)))
+        scene = L.scene(comparison=L.comparison(values=cls.compare_values[:1]))
         assert len(scene.by_name()) == len(scene.elements)  # names are unique
         for plot in L.plots:
             for col in plot.series:

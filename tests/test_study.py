@@ -21,6 +21,9 @@ EXPECTED = {
     ("puma-wrist", "gap"): "less than 0.03 mm",
     ("puma-wrist", "joints"): "joints 1–3",
     ("energy-cbf", "energy"): "it stays clear",
+    ("energy-cbf", "condition"): "only the discrete one",
+    ("sampled-data", "defaults"): "it goes through the wall",
+    ("sampled-data", "delay"): "only the discrete one",
     ("human-replay", "predictor"): "it collides",
     ("human-replay", "clearance"): "γ = 1",
 }
@@ -57,6 +60,14 @@ def test_choice_answers_are_what_the_texts_claim(key):
 def test_replay_answers_are_what_the_texts_claim(key):
     lesson_id, exercise_id = key
     assert check(lesson_id, exercise_id, EXPECTED[key]).correct
+
+
+def test_the_continuous_condition_breaks_from_50_ms():
+    """Lesson 6's claim: below 50 ms the continuous condition holds at the defaults, from 50 ms
+    on the cart goes through the wall."""
+    ok = check("sampled-data", "period", 50)
+    assert ok.correct and "between 20 and 50 ms" in ok.answer
+    assert not check("sampled-data", "period", 10).correct
 
 
 def test_the_kinematic_filter_breaks_where_the_article_says():

@@ -586,11 +586,11 @@ def test_sweep_finds_where_the_kinematic_filter_breaks(make_session, monkeypatch
     _wait_for(lambda: not panel.running, timeout=60, what="the sweep")
     assert not s.notifier.errors
     curves = panel.result.curves
-    assert set(curves) == {"kinematic CBF", "energy CBF"}
+    assert set(curves) == set(EnergyCBF.sweep_variants)
     assert all(np.isfinite(c).all() for c in curves.values())
     assert curves["kinematic CBF"][-1] < 0 < curves["kinematic CBF"][0]  # breaks at large γ
     assert curves["energy CBF"][0] > 0
-    x, kin, energy, zero, ramp = panel.plot.data
+    x, *_curves, zero, ramp = panel.plot.data
     assert list(x) == [2.0, 1000.0] and panel.plot.visible
     assert panel.plot.scales["x"]["distr"] == 3  # log γ axis
     assert panel.progress.value == 100.0 and "below zero" in panel.status.content

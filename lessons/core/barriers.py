@@ -1,42 +1,40 @@
-"""Barrier functions h(x) and the class-K functions α that shape them.
+"""Barrier objects: each maps a state to its rows of the safety-filter QP for a condition.
 
-A barrier turns into one row of the safety-filter QP: ḣ = L_f h + L_g h · u >= -α(h), i.e.
-a · u >= b with a = ∂h/∂x g(x) and b = -α(h) - ∂h/∂x f(x) (eq. 2-3).
+A barrier knows h and its gradient; ``row(system, x, condition)`` turns them into one row
+a·u >= b of the QP (as pink's barriers and mink's limits do), so lessons never assemble rows by
+hand and the filter stacks whatever the barriers give it (``SafetyFilter.enforce``).
+
+* continuous (eq. 2-3): ḣ = L_f h + L_g h·u >= -α(h), i.e. a = ∂h/∂x g(x), b = -α(h) - ∂h/∂x f(x).
+* discrete (ref. [10]): h(x_{k+1}) >= h(x_k) - δ over one period T, x_{k+1} = Φx + Γu the
+  exact zero-order hold of a linear system. Exact for an affine h; for a convex h the tangent at
+  x_k is below h, so imposing it is sufficient (conservative); a concave h (the braking barriers
+  of eq. 5) has a convex superlevel set in u, which the barrier computes exactly.
+
+Arms and moving obstacles have barriers of their own in ``energy_barrier.py`` (eq. 14) and
+``distance_barrier.py`` (eq. 17); the conditions are in ``conditions.py``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .systems import ControlAffine
-
-ALPHAS = ("linear", "cubic", "atan")
-ALPHA_LATEX = {"linear": r"\gamma h", "cubic": r"\gamma h^3", "atan": r"\gamma \arctan h"}
-
-
-def class_k(kind: str, gamma: float) -> Callable[[float], float]:
-    """Extended class-K function α; the article names γh, γh³ and γ·atan(h)."""
-    if kind == "linear":
-        return lambda h: gamma * h
-    if kind == "cubic":
-        return lambda h: gamma * h * h * h
-    if kind == "atan":
-        return lambda h: gamma * math.atan(h)
-    raise ValueError(f"alpha must be one of {', '.join(ALPHAS)}, not {kind!r}")
+from .conditions import ALPHA_LATEX, ALPHAS, CONDITIONS, Condition, class_k
+from .systems import ControlAffine, LinearSystem
 
 
 @dataclass(frozen=True)
 class Row:
-    """One barrier's contribution to the QP at one state, kept for the live equation panel."""
+    """One barrier's row at one state, kept for the live equation panel: the row is
+    lf_h + lg_h·u >= -alpha_h, with ḣ (continuous) or (h_{k+1} - h_k)/T (discrete) on the left."""
 
     name: str
     h: float
-    lf_h: float  # ∂h/∂x f(x): the part of ḣ the input cannot change
-    lg_h: np.ndarray  # ∂h/∂x g(x): the row a
+    lf_h: float  # the part of the left side the input cannot change (∂h/∂x f(x) in eq. 2)
+    lg_h: np.ndarray  # the row a (∂h/∂x g(x) in eq. 2)
     alpha_h: float
 
     @property
@@ -47,10 +45,54 @@ class Row:
         return self.lf_h + float(self.lg_h @ u)
 
 
+@dataclass(frozen=True)
+class RowBlock:
+    """Many rows as arrays (lesson 5's control points): the same meaning as ``Row``, without a
+    Python object per row on every step; ``rows()`` builds those only when a face reads them."""
+
+    names: tuple[str, ...]
+    h: np.ndarray
+    lf_h: np.ndarray
+    A: np.ndarray  # (k, m)
+    alpha_h: np.ndarray
+    # Rows with no control authority that the filter is asked only not to make worse than
+    # 0 >= min(b, 0): no input changes them (see distance_barrier.py). None: every row as is.
+    relax: np.ndarray | None = None
+
+    @property
+    def b(self) -> np.ndarray:
+        b = -self.alpha_h - self.lf_h
+        return b if self.relax is None else np.where(self.relax, np.minimum(b, 0.0), b)
+
+    def rows(self) -> list[Row]:
+        return [Row(n, float(self.h[i]), float(self.lf_h[i]), self.A[i],
+                    float(self.alpha_h[i])) for i, n in enumerate(self.names)]
+
+
+def stack(rows: Sequence[Row | RowBlock]) -> tuple[np.ndarray, np.ndarray]:
+    """The QP's A and b from rows and row blocks, in order."""
+    if all(isinstance(r, Row) for r in rows):
+        A = np.array([r.lg_h for r in rows], dtype=float).reshape(len(rows), -1)
+        return A, np.array([r.b for r in rows], dtype=float)
+    parts = [(np.atleast_2d(r.lg_h), np.array([r.b])) if isinstance(r, Row) else (r.A, r.b)
+             for r in rows]
+    return np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts])
+
+
+def row_list(rows: Sequence[Row | RowBlock]) -> list[Row]:
+    """Every row as a ``Row``, for the equation panel."""
+    out: list[Row] = []
+    for r in rows:
+        out.extend([r] if isinstance(r, Row) else r.rows())
+    return out
+
+
 class Barrier:
-    """h(x) >= 0 on the safe set; subclasses give the value and gradient."""
+    """h(x) >= 0 on the safe set. ``curvature`` says how h bends in x ("affine", "convex" or
+    "concave"), which decides how the discrete condition can be imposed."""
 
     name: str = "h"
+    curvature: str = "convex"
 
     def value(self, x: np.ndarray) -> float:
         raise NotImplementedError
@@ -58,20 +100,71 @@ class Barrier:
     def gradient(self, x: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def row(self, system: ControlAffine, x: np.ndarray, alpha: Callable[[float], float]) -> Row:
+    def row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
+        """This barrier's QP row at state x under ``cond``."""
+        if cond.discrete:
+            return self.discrete_row(system, x, cond)
         h = self.value(x)
         dh = self.gradient(x)
-        return Row(self.name, h, float(dh @ system.f(x)), dh @ system.g(x), alpha(h))
+        return Row(self.name, h, float(dh @ system.f(x)), dh @ system.g(x), cond.allowance(h))
+
+    def discrete_row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
+        """h(Φx + Γu) >= floor through the tangent of h at x: exact when h is affine, a
+        sufficient condition when h is convex (h lies above its tangents)."""
+        if self.curvature == "concave" or not isinstance(system, LinearSystem):
+            raise NotImplementedError(f"{type(self).__name__}: no discrete row for a "
+                                      f"{self.curvature} barrier on {type(system).__name__}")
+        T = cond.period
+        phi, gamma = system.zoh(T)
+        h = self.value(x)
+        dh = self.gradient(x)
+        return Row(self.name, h, float(dh @ (phi @ x - x)) / T, (dh @ gamma) / T,
+                   cond.allowance(h))
 
 
 # -- the double integrator's four barriers, eq. (5) --------------------------------------------
+def braking_bound(room: float, v: float, brake: float, T: float, floor: float
+                  ) -> tuple[float, float]:
+    """The largest input u, held for T, that keeps h = room - v₊²/(2·brake) >= floor at every
+    instant of the period, for a cart ``room`` short of its wall at speed v (toward the wall
+    when v > 0) that can brake at ``brake`` > 0; with the slope of that instant's h in u there.
+
+    h(s) is concave in u for every s (h is concave in the state, the state affine in u), so the
+    set of good inputs is an interval (-inf, U]. Along the period h falls while the cart moves
+    toward the wall (unless it brakes harder than ``brake``) and rises once it moves away, so the
+    lowest h is at the end of the period, or where the cart stops, if it stops inside it."""
+    rest = room - 0.5 * v * T - floor  # h(T) - floor for the input that stops it exactly at T
+    if rest >= 0.0:  # at the bound the cart still moves toward the wall at T: h(T) = floor
+        w = 2.0 * rest / (0.5 * T + math.sqrt(0.25 * T * T + 2.0 * rest / brake))  # v(T)
+        return (w - v) / T, -0.5 * T * T - T * w / brake
+    if v > 0.0:  # it stops inside the period: the stop point room - v²/(2|u|) must stay >= floor
+        span = max(room - floor, 1e-300)
+        u = -v * v / (2.0 * span)
+        return u, -v * v / (2.0 * u * u)
+    # moving away or at rest: h(T) = room - vT - uT²/2 (it is still moving away at T)
+    return 2.0 * (room - v * T - floor) / (T * T), -0.5 * T * T
+
+
+def _bound_row(name: str, h: float, cond: Condition, u_bound: float, slope: float,
+               sign: float) -> Row:
+    """A row that means u <= u_bound (sign +1) or u >= u_bound (sign -1), written with the
+    tangent of h_{k+1}(u) at the bound so the panel's difference quotient reads true there."""
+    T = cond.period
+    floor = cond.floor(h)
+    lg = sign * slope / T
+    return Row(name, h, (floor - h) / T - lg * u_bound, np.array([lg]), (h - floor) / T)
+
+
 @dataclass(frozen=True)
 class UpperPositionBraking(Barrier):
-    """h1: room to brake before p_max at full deceleration u_min < 0 (zero when v <= 0)."""
+    """h1 = p_M - p - v₊²/(2|u_m|): room to brake before p_max at full deceleration u_min < 0.
+    Written as in eq. (5): v²/(2u_m) is added only while v > 0, and h1 = p_M - p otherwise.
+    Concave in (p, v), continuously differentiable."""
 
     p_max: float
     u_min: float
     name: str = "h1"
+    curvature: str = "concave"
 
     def value(self, x: np.ndarray) -> float:
         p, v = x
@@ -81,14 +174,23 @@ class UpperPositionBraking(Barrier):
         v = x[1]
         return np.array([-1.0, v / self.u_min if v > 0 else 0.0])
 
+    def discrete_row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
+        """Exact for the held input: h >= floor at every instant of the next period."""
+        h = self.value(x)
+        u, slope = braking_bound(self.p_max - x[0], x[1], -self.u_min, cond.period,
+                                 cond.floor(h))
+        return _bound_row(self.name, h, cond, u, slope, 1.0)
+
 
 @dataclass(frozen=True)
 class LowerPositionBraking(Barrier):
-    """h2: room to brake before p_min at full acceleration u_max > 0 (applies when v <= 0)."""
+    """h2 = p - p_m - v₋²/(2u_M): room to brake before p_min at full acceleration u_max > 0
+    (the mirror image of h1: v²/(2u_M) is subtracted only while v <= 0)."""
 
     p_min: float
     u_max: float
     name: str = "h2"
+    curvature: str = "concave"
 
     def value(self, x: np.ndarray) -> float:
         p, v = x
@@ -98,6 +200,13 @@ class LowerPositionBraking(Barrier):
         v = x[1]
         return np.array([1.0, -v / self.u_max if v <= 0 else 0.0])
 
+    def discrete_row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
+        """h1's bound for the mirrored cart (p -> -p, v -> -v, u -> -u)."""
+        h = self.value(x)
+        u, slope = braking_bound(x[0] - self.p_min, -x[1], self.u_max, cond.period,
+                                 cond.floor(h))
+        return _bound_row(self.name, h, cond, -u, slope, -1.0)
+
 
 @dataclass(frozen=True)
 class AxisUpper(Barrier):
@@ -106,6 +215,7 @@ class AxisUpper(Barrier):
     index: int
     bound: float
     name: str = "h"
+    curvature: str = "affine"
 
     def value(self, x: np.ndarray) -> float:
         return self.bound - x[self.index]
@@ -123,6 +233,7 @@ class AxisLower(Barrier):
     index: int
     bound: float
     name: str = "h"
+    curvature: str = "affine"
 
     def value(self, x: np.ndarray) -> float:
         return x[self.index] - self.bound
@@ -134,8 +245,19 @@ class AxisLower(Barrier):
 
 
 # -- obstacles ------------------------------------------------------------------------------------
+class PointBarrier(Barrier):
+    """A barrier on a point p. ``through(p, J, cond)`` is its row for a point that a joint
+    velocity u moves as ṗ = J u (eqs. 10-11: J_h = ∇h(p) J), the kinematic arm of lesson 3."""
+
+    def through(self, p: np.ndarray, J: np.ndarray, cond: Condition) -> Row:
+        """Continuous: J_h u >= -α(h). Discrete: the tangent h(p) + T J_h u >= floor, which
+        is the same row with the clipped decrement (the one-step linearisation of p(q))."""
+        h = self.value(p)
+        return Row(self.name, h, 0.0, self.gradient(p) @ J, cond.allowance(h))
+
+
 @dataclass(frozen=True)
-class SquaredDistance(Barrier):
+class SquaredDistance(PointBarrier):
     """h = ‖x - c‖² - R², eq. (6) and (9): smooth everywhere, cheap gradient 2(x - c)."""
 
     center: np.ndarray
@@ -149,9 +271,13 @@ class SquaredDistance(Barrier):
     def gradient(self, x: np.ndarray) -> np.ndarray:
         return 2.0 * (x - self.center)
 
+    def gap(self, h: float) -> float:
+        """The surface gap ‖x - c‖ - R that this h stands for (negative: overlap)."""
+        return math.sqrt(max(h + self.radius**2, 0.0)) - self.radius
+
 
 @dataclass(frozen=True)
-class Distance(Barrier):
+class Distance(PointBarrier):
     """h = ‖x - c‖ - R: the geometric clearance, the article's alternative to eq. (6)."""
 
     center: np.ndarray
@@ -166,9 +292,11 @@ class Distance(Barrier):
         n = float(np.linalg.norm(d))
         return d / n if n > 1e-12 else np.zeros_like(d)
 
+    def gap(self, h: float) -> float:
+        return h
 
-def stack(rows: list[Row]) -> tuple[np.ndarray, np.ndarray]:
-    """The QP's A and b from a list of rows."""
-    A = np.array([r.lg_h for r in rows], dtype=float).reshape(len(rows), -1)
-    b = np.array([r.b for r in rows], dtype=float)
-    return A, b
+
+__all__ = ["ALPHAS", "ALPHA_LATEX", "CONDITIONS", "AxisLower", "AxisUpper", "Barrier",
+           "Condition", "Distance", "LowerPositionBraking", "PointBarrier", "Row", "RowBlock",
+           "SquaredDistance", "UpperPositionBraking", "braking_bound", "class_k", "row_list",
+           "stack"]

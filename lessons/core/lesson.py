@@ -17,10 +17,12 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from .barriers import Row
+from .diagnosis import REASONS
 from .params import Param, ParamError, ParamSet
 from .records import History
 from .safety_filter import INFEASIBLE, INVALID, FilterResult
 from .scene import Scene
+from .verdict import Tolerance
 
 MAX_STEPS = 1_000_000  # a run longer than this is refused: it would tie a process up for minutes
 
@@ -101,6 +103,10 @@ class Lesson(ABC):
     sweep_values: ClassVar[tuple[float, ...]] = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
     sweep_metric: ClassVar[str] = "h_min"
     sweep_variants: ClassVar[dict[str, dict[str, Any]]] = {"current settings": {}}
+    # What "below zero" means here (sweeps, summaries, guides and tests judge with it).
+    tolerance: ClassVar[Tolerance | None] = None
+    # Lessons with a ``reason`` column write these codes on infeasible steps (diagnosis.py).
+    reasons: ClassVar[dict[int, str]] = REASONS
 
     def __init__(self, **values: Any) -> None:
         self.params = ParamSet(self.PARAMS, values)
@@ -205,6 +211,14 @@ class Lesson(ABC):
             out["filter_us_median"] = float(np.median(times))
             out["filter_us_p99"] = float(np.percentile(times, 99))
         return out
+
+    def judged(self, metrics: dict[str, float]) -> dict[str, float]:
+        """``metrics`` plus ``within_tolerance`` (1 or 0) from the lesson's stated tolerance;
+        lessons call it last in their ``metrics``."""
+        tol = self.tolerance
+        if tol is not None and tol.metric in metrics:
+            metrics["within_tolerance"] = 1.0 if tol.judge(metrics) else 0.0
+        return metrics
 
     def minima(self, **columns: str) -> dict[str, float]:
         """The smallest value of each column so far, by metric name: minima(h_min="h")."""

@@ -229,6 +229,7 @@ class SafetyFilter:
         self._relaxed: dict[tuple[int, bool], ClarabelQP] = {}
         self._iters = 0
         self._gap = self._d
+        self._cone_qps: dict[int, object] = {}
 
     def set_box(self, u_min, u_max) -> None:
         m = self.m
@@ -248,11 +249,23 @@ class SafetyFilter:
         self._d[k + m:] = -hi
 
     # -- public -----------------------------------------------------------------------------
+    def enforce(self, u_ref, rows, H: np.ndarray | None = None, cone=None) -> FilterResult:
+        """Filter u_ref through what the barrier objects gave: ``rows`` (``Row`` and
+        ``RowBlock`` objects, stacked in order into A u >= b) and an optional ``cone``
+        (a ``QuadraticCone``). The one place where a lesson's QP is assembled."""
+        from .barriers import stack  # barriers import nothing from here; kept lazy anyway
+
+        A, b = stack(rows) if len(rows) else (np.zeros((0, self.m)), np.zeros(0))
+        return self.solve(u_ref, A, b, H=H, cone=cone)
+
     def solve(self, u_ref, A, b, H: np.ndarray | None = None,
-              use_shortcut: bool = True) -> FilterResult:
+              use_shortcut: bool = True, cone=None) -> FilterResult:
         """Filter u_ref through rows A u >= b and the box. H (m×m, SPD) overrides W.
-        ``use_shortcut=False`` sends every problem to clarabel (benchmarks, cross-checks)."""
+        ``use_shortcut=False`` sends every problem to clarabel (benchmarks, cross-checks).
+        ``cone``: a ``QuadraticCone`` that u must also meet (``cone.py``; diagonal W only)."""
         t0 = time.perf_counter()
+        if cone is not None:
+            return self._solve_cone(u_ref, A, b, H, cone, use_shortcut, t0)
         m, k = self.m, self.k
         u_ref = np.asarray(u_ref, float).reshape(m)
         A = np.asarray(A, float).reshape(k, m)
@@ -329,6 +342,30 @@ class SafetyFilter:
             self._warm_first = True
         u, status = self._solve_qp(u_ref, A, b, P, tol, gap, use_shortcut)
         return FilterResult(u, status, A @ u - b, b, _us(t0), self._iters)
+
+    def _solve_cone(self, u_ref, A, b, H, cone, use_shortcut, t0) -> FilterResult:
+        """Rows, box and one quadratic cone: ``cone.ConeQP`` (its shortcuts, then clarabel
+        with a second-order cone block beside the nonnegative rows)."""
+        if H is not None:
+            raise ValueError("a cone constraint needs the filter's diagonal weight, not H")
+        m, k = self.m, self.k
+        u_ref = np.asarray(u_ref, float).reshape(m)
+        A = np.asarray(A, float).reshape(k, m)
+        b = np.asarray(b, float).reshape(k)
+        p = cone.M.shape[0]
+        if not (math.isfinite(float(u_ref.sum() + A.sum() + b.sum() + cone.s0 + cone.g.sum()
+                                    + cone.y0.sum() + cone.M.sum()))):
+            u = np.clip(np.zeros(m), self.lo, self.hi)
+            return FilterResult(u, INVALID, np.zeros(k), np.zeros(k), _us(t0))
+        qp = self._cone_qps.get(p)
+        if qp is None:
+            from .cone import ConeQP  # cone.py builds on this module's ClarabelQP
+
+            qp = self._cone_qps[p] = ConeQP(m, k, p)
+        u, status = qp.solve(u_ref, self.W, A, b, self.lo, self.hi, cone,
+                             shortcut=use_shortcut)
+        self._prev_infeasible, self._was_infeasible = self._was_infeasible, status == INFEASIBLE
+        return FilterResult(u, status, A @ u - b, b, _us(t0))
 
     def _interval(self, u_ref, A, b) -> np.ndarray | None:
         """m = 1: every row bounds u from one side. The clip of u_ref to the intersection, or

@@ -1,13 +1,19 @@
-"""Control-affine systems x' = f(x) + g(x) u (eq. 1) and their integration.
+"""Control-affine systems x' = f(x) + g(x) u (eq. 1) and their exact sampled-data models.
 
-Barriers only need f and g to turn h into a QP row, so a system is just those two maps.
+Barriers only need f and g to turn h into a continuous-time QP row, so a system is those two
+maps. The linear lessons' systems (x' = A x + B u) also give their exact zero-order-hold
+discretization x_{k+1} = Φ x_k + Γ u_k: a digital controller holds u for one period, and for a
+linear plant that is solved exactly, so a lesson that integrates with it adds no integration
+error of its own, and a discrete-time barrier condition predicts the very next state the
+simulation will produce.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
 
 import numpy as np
+from scipy.linalg import expm
 
 
 class ControlAffine:
@@ -23,45 +29,72 @@ class ControlAffine:
         raise NotImplementedError
 
     def euler(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """Forward Euler, the companion code's integrator (dt = 1 ms by default)."""
+        """Forward Euler, the companion code's integrator."""
         return x + dt * (self.f(x) + self.g(x) @ u)
 
 
-@dataclass(frozen=True)
-class DoubleIntegrator(ControlAffine):
-    """p'' = u with x = (p, v): f = (v, 0), g = (0, 1)ᵀ (the article's 1-D mass with M = 1)."""
+class LinearSystem(ControlAffine):
+    """x' = A x + B u: f(x) = A x, g(x) = B, and the exact zero-order hold."""
 
-    n: int = 2
-    m: int = 1
-
-    def f(self, x: np.ndarray) -> np.ndarray:
-        return np.array([x[1], 0.0])
-
-    def g(self, x: np.ndarray) -> np.ndarray:
-        return _G_DOUBLE
-
-    def euler(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        return np.array([x[0] + dt * x[1], x[1] + dt * float(u[0])])
-
-
-_G_DOUBLE = np.array([[0.0], [1.0]])
-
-
-@dataclass(frozen=True)
-class SingleIntegrator(ControlAffine):
-    """x' = u in R^n: f = 0, g = I (the 2-D disk example and the kinematic PUMA)."""
-
-    n: int = 2
-
-    @property
-    def m(self) -> int:  # type: ignore[override]
-        return self.n
+    def __init__(self, A: np.ndarray, B: np.ndarray) -> None:
+        self.A = np.array(A, dtype=float)
+        self.B = np.array(B, dtype=float).reshape(len(self.A), -1)
+        self.n, self.m = self.B.shape
+        self._zoh: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def f(self, x: np.ndarray) -> np.ndarray:
-        return np.zeros(self.n)
+        return self.A @ x
 
     def g(self, x: np.ndarray) -> np.ndarray:
-        return np.eye(self.n)
+        return self.B
 
-    def euler(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        return x + dt * u
+    def zoh(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ, Γ) with x(t + dt) = Φ x(t) + Γ u for u held constant over the step:
+        Φ = e^{A dt}, Γ = ∫₀^dt e^{A s} ds B, both from one exponential of [[A, B], [0, 0]]."""
+        found = self._zoh.get(dt)
+        if found is None:
+            found = self._zoh[dt] = _zoh(self.A.tobytes(), self.B.tobytes(), self.n, self.m,
+                                         float(dt))
+        return found
+
+    def step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """The exact state after holding u for dt."""
+        phi, gamma = self.zoh(dt)
+        return phi @ x + gamma @ np.asarray(u, float).reshape(self.m)
+
+
+@functools.lru_cache(maxsize=64)
+def _zoh(a: bytes, b: bytes, n: int, m: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    big = np.zeros((n + m, n + m))
+    big[:n, :n] = np.frombuffer(a).reshape(n, n)
+    big[:n, n:] = np.frombuffer(b).reshape(n, m)
+    e = expm(big * dt)
+    phi, gamma = e[:n, :n].copy(), e[:n, n:].copy()
+    phi.flags.writeable = gamma.flags.writeable = False  # cached: shared by every caller
+    return phi, gamma
+
+
+class DoubleIntegrator(LinearSystem):
+    """p'' = u with x = (p, v): f = (v, 0), g = (0, 1)ᵀ (the article's 1-D mass with M = 1).
+
+    Its zero-order hold is p' = p + v dt + u dt²/2, v' = v + u dt, written out in ``step``
+    (the same numbers as ``zoh``, without the matrix products on the 1 kHz path)."""
+
+    def __init__(self) -> None:
+        super().__init__([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
+
+    def step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        p, v = float(x[0]), float(x[1])
+        a = float(u[0])
+        return np.array([p + dt * v + 0.5 * dt * dt * a, v + dt * a])
+
+
+class SingleIntegrator(LinearSystem):
+    """x' = u in R^n: f = 0, g = I (the 2-D disk example and the kinematic PUMA). Holding u
+    for dt moves x by dt·u exactly, so forward Euler already is its zero-order hold."""
+
+    def __init__(self, n: int = 2) -> None:
+        super().__init__(np.zeros((n, n)), np.eye(n))
+
+    def step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        return x + dt * np.asarray(u, float)

@@ -34,7 +34,6 @@ _SHARE = Path("cmeel.prefix") / "share" / PACKAGE
 _UR5_URDF = Path("robots") / "ur_description" / "urdf" / "ur5_robot.urdf"
 
 EE_FRAME = "tool0"  # flange centre, z out of the flange; the lesson's "end effector"
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 # Home: tool0 at (0.5, 0, 0.4) m pointing straight down, elbow up; the middle of the lesson's
 # working line x = 0.5, z = 0.4, y in [-0.3, 0.3], which stays well away from singularities
@@ -142,11 +141,23 @@ def _model() -> tuple[pin.Model, list[int]]:
     return model, [_add_frame(model, c) for c in CONTROL_POINTS]
 
 
-class Cobot:
-    """UR5 kinematics for the CBF: control-point positions, Jacobians and drifts in one pass.
+_I1, _I2 = [1, 2, 0], [2, 0, 1]
 
-    Results are cached for the last (q, v), so ``points`` and ``ee`` at the same state cost one
-    kinematics pass between them.
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b for (k, 3) arrays (np.cross spends ~30 µs moving axes on these)."""
+    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+
+
+class Cobot:
+    """UR5 kinematics for the CBF: every control point's position, Jacobian, drift and velocity
+    from one Pinocchio pass (``computeJointJacobiansTimeVariation``: placements, the world-frame
+    joint Jacobians J and their time derivative J̇), then numpy over all points at once.
+
+    A point P on joint j moves with v_P = v_O + ω × P, (v_O, ω) = J_{1..j} q̇ the joint's spatial
+    velocity at the world origin, so its Jacobian is J_v + J_ω × P over the joints that carry it,
+    and at q̈ = 0 its acceleration is J̇_v q̇ + (J̇_ω q̇) × P + ω × v_P. Results are cached for the
+    last (q, v).
     """
 
     def __init__(self) -> None:
@@ -155,10 +166,19 @@ class Cobot:
         self.joint_names = [str(n) for n in self.model.names[1:]]
         self.q_home = Q_HOME.copy()
         self.control_points = list(CONTROL_POINTS)
-        self._ee_id = self.model.getFrameId(EE_FRAME)
         self.data = self.model.createData()
-        self._zero = np.zeros(self.model.nv)
+        frames = [self.model.frames[f] for f in self._frame_ids]
+        # The chain is serial and joint j's velocity index is j - 1: a point on joint j is
+        # moved by the first j columns.
+        self._col = np.array([f.parentJoint - 1 for f in frames])
+        self._offset = np.array([f.placement.translation for f in frames])
+        nv = self.model.nv
+        self._mask = (np.arange(nv)[None, :] <= self._col[:, None]).astype(float)[:, None, :]
+        joints = range(1, self.model.njoints)
+        self._rot = [self.data.oMi[j].rotation for j in joints]  # live views into data
+        self._xyz = [self.data.oMi[j].translation for j in joints]
         self._state: tuple[np.ndarray, np.ndarray] | None = None
+        self._terms: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def radii(self) -> np.ndarray:
@@ -170,24 +190,19 @@ class Cobot:
         """All control points: P (k,3), J (k,3,6), J̇q̇ (k,3), velocities (k,3).
 
         World-frame positions; J is the translational LOCAL_WORLD_ALIGNED Jacobian, J̇q̇ the
-        classical (not spatial) acceleration of each point at q̈ = 0, as eq. 16 needs.
+        classical (not spatial) acceleration of each point at q̈ = 0, as eq. 16 needs. The
+        arrays are the cache's: copy before changing them.
         """
         self._update(q, v)
-        k = len(self._frame_ids)
-        P, J = np.empty((k, 3)), np.empty((k, 3, self.model.nv))
-        drift, vel = np.empty((k, 3)), np.empty((k, 3))
-        for i, fid in enumerate(self._frame_ids):
-            P[i], J[i], drift[i], vel[i] = self._frame_terms(fid)
-        return P, J, drift, vel
+        assert self._terms is not None
+        return self._terms
 
     def ee(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """End effector (tool0 origin): p (3,), J (3,6), J̇q̇ (3,)."""
-        self._update(q, v)
-        p, J, drift, _ = self._frame_terms(self._ee_id)
-        return p, J, drift
+        """End effector (tool0 origin, the last control point): p (3,), J (3,6), J̇q̇ (3,)."""
+        P, J, drift, _ = self.points(q, v)
+        return P[-1], J[-1], drift[-1]
 
     def _update(self, q: np.ndarray, v: np.ndarray) -> None:
-        """One forward pass with q̈ = 0 (so data.a holds the drift) plus all joint Jacobians."""
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         if q.shape != (self.nq,) or v.shape != (self.model.nv,):
@@ -195,15 +210,21 @@ class Cobot:
         if self._state is not None and np.array_equal(q, self._state[0]) \
                 and np.array_equal(v, self._state[1]):
             return
-        pin.forwardKinematics(self.model, self.data, q, v, self._zero)
-        pin.computeJointJacobians(self.model, self.data)
-        pin.updateFramePlacements(self.model, self.data)
-        self._state = (q.copy(), v.copy())
-
-    def _frame_terms(self, fid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         m, d = self.model, self.data
-        p = d.oMf[fid].translation.copy()
-        J = pin.getFrameJacobian(m, d, fid, LWA)[:3]
-        drift = pin.getFrameClassicalAcceleration(m, d, fid, LWA).linear
-        vel = pin.getFrameVelocity(m, d, fid, LWA).linear
-        return p, J, drift, vel
+        pin.computeJointJacobiansTimeVariation(m, d, q, v)
+        col = self._col
+        R = np.array(self._rot)[col]
+        P = np.array(self._xyz)[col] + np.einsum("kij,kj->ki", R, self._offset)
+        Jw = d.J
+        Jv, Jo = Jw[:3], Jw[3:]
+        # Prefix sums over the chain: every joint's spatial velocity (v_O, ω) and its rate.
+        S = np.cumsum(np.concatenate((Jw, d.dJ)) * v, axis=1)[:, col].T
+        vel_o, omega, acc_o, alpha = S[:, 0:3], S[:, 3:6], S[:, 6:9], S[:, 9:12]
+        # ω × P for every column and point: (k, 3, 6), component by component.
+        x, y, z = P[:, 0, None], P[:, 1, None], P[:, 2, None]
+        J = np.stack([Jv[0] + Jo[1] * z - Jo[2] * y, Jv[1] + Jo[2] * x - Jo[0] * z,
+                      Jv[2] + Jo[0] * y - Jo[1] * x], axis=1) * self._mask
+        vel = vel_o + _cross(omega, P)
+        drift = acc_o + _cross(alpha, P) + _cross(omega, vel)
+        self._terms = (P, J, drift, vel)
+        self._state = (q.copy(), v.copy())

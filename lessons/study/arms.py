@@ -18,9 +18,9 @@ from .model import (
     table,
 )
 
-# A sampled loop dips a hair below h = 0 even when the filter works (see the lesson text):
-# the energy lesson counts a collision from a 0.1 mm overlap of the two spheres on.
-COLLISION_M2 = 2 * 0.2 * 1e-4
+# What counts as a collision is the energy lesson's own stated tolerance (an overlap of the
+# two spheres beyond EnergyCBF.tolerance.value mm), so guide, sweep and tests agree.
+TOLERANCE = EnergyCBF.tolerance
 
 
 def _wrist_gap(prediction: str) -> Outcome:
@@ -70,28 +70,42 @@ PUMA_WRIST = Guide(
 SWEEP = (1.0, 2.0, 3.0, 5.0, 10.0, 20.0)
 
 
-def _h_min(mode: str, gamma: float, **values: object) -> float:
+def _gap_min(mode: str, gamma: float, **values: object) -> float:
+    """The smallest surface gap in mm (negative: overlap), the metric the verdict judges."""
     lesson = EnergyCBF(mode=mode, ghosts=False, gamma=gamma, **values)
     lesson.run()
-    return lesson.metrics()["h_min"]
+    return lesson.metrics()[TOLERANCE.metric]
 
 
 def _kinematic_breaks(prediction: float) -> Outcome:
-    hs = [_h_min("kinematic", g) for g in SWEEP]
-    rows = [(g, h, "collides" if h < -COLLISION_M2 else "clear") for g, h in zip(SWEEP, hs,
-                                                                                   strict=True)]
-    return first_failure(prediction, SWEEP, [h < -COLLISION_M2 for h in hs], "1/s",
-                         table(rows, ("γ [1/s]", "smallest h [m²]", "wrist sphere")))
+    gaps = [_gap_min("kinematic", g) for g in SWEEP]
+    rows = [(g, gap, "collides" if TOLERANCE.violated(gap) else "clear")
+            for g, gap in zip(SWEEP, gaps, strict=True)]
+    return first_failure(prediction, SWEEP, [TOLERANCE.violated(g) for g in gaps], "1/s",
+                         table(rows, ("γ [1/s]", "smallest gap [mm]", "wrist sphere")))
 
 
 def _energy_holds(prediction: str) -> Outcome:
-    rows = [(g, _h_min("energy", g)) for g in (20.0, 200.0)]
-    holds = all(h >= -COLLISION_M2 for _, h in rows)
-    truth = "it stays clear" if holds else "it collides"
-    return choice(prediction, truth, table(rows, ("γ [1/s]", "smallest h [m²]"))
+    gap = _gap_min("energy", 20.0)
+    truth = "it collides" if TOLERANCE.violated(gap) else "it stays clear"
+    return choice(prediction, truth, table([(20.0, gap)], ("γ [1/s]", "smallest gap [mm]"))
                   + "\n\nThe energy barrier h_D = −½q̇ᵀDq̇ + γ_e h builds the arm's kinetic "
                   "energy into the safe set, and its condition is written for the torque law "
                   "the arm really runs.")
+
+
+CONDITION_CHOICES = ("both", "only the discrete one", "only the continuous one", "neither")
+
+
+def _condition_holds(prediction: str) -> Outcome:
+    rows = [(c, _gap_min("energy", 200.0, condition=c)) for c in ("continuous", "discrete")]
+    ok = [not TOLERANCE.violated(gap) for _, gap in rows]
+    truth = CONDITION_CHOICES[{(True, True): 0, (False, True): 1, (True, False): 2,
+                               (False, False): 3}[(ok[0], ok[1])]]
+    return choice(prediction, truth, table(rows, ("condition", "smallest gap [mm]"))
+                  + f"\n\nA collision is an overlap beyond {TOLERANCE.value:g} mm. At γ·dt = "
+                  "0.2 the command held for the whole 1 ms step overshoots what the continuous "
+                  "condition allowed at its start; the discrete one bounds the step itself.")
 
 
 ENERGY_CBF = Guide(
@@ -109,8 +123,11 @@ ENERGY_CBF = Guide(
         Exercise("breaks", "With the kinematic filter on the dynamic arm, what is the smallest "
                  "γ (from 1, 2, 3, 5, 10, 20) at which the wrist sphere enters the obstacle?",
                  "Fig. 8", "number", _kinematic_breaks, unit="1/s", low=0.0, high=2000.0),
-        Exercise("energy", "Switch to the energy CBF and use γ = 200, ten times the value at "
+        Exercise("energy", "Switch to the energy CBF and use γ = 20, four times the value at "
                  "which the kinematic filter fails. Does the wrist stay clear?", "Fig. 9",
                  "choice", _energy_holds, choices=("it stays clear", "it collides")),
+        Exercise("condition", "Raise γ to 200 with the energy CBF. Under which barrier "
+                 "condition does the wrist stay clear?", "eq. (14), ref. [10]", "choice",
+                 _condition_holds, choices=CONDITION_CHOICES),
     ),
 )

@@ -1,0 +1,265 @@
+"""A convex quadratic barrier condition, ½‖y₀ + M u‖² <= s₀ + gᵀu, and the QP that keeps it.
+
+Lesson 4's discrete energy condition has this shape: the predicted kinetic energy is a convex
+quadratic in the command, so "h_D(x_{k+1}) >= floor" bounds a convex quadratic by an affine
+function. That is a rotated second-order cone; with s = s₀ + gᵀu and y = y₀ + M u,
+
+    ½‖y‖² <= s   <=>   ‖(y, s - ½)‖ <= s + ½,
+
+a standard second-order cone of dimension p + 2, which clarabel takes as a cone block beside the
+nonnegative rows (``ClarabelQP``). ``ConeQP`` solves min ½(u - r)ᵀW(u - r) over rows, box and
+the cone, with the same exactness rule as the rest of the filter:
+
+1. the clipped u_ref meets everything: it is the optimum;
+2. the W-projection onto the cone alone (a scalar secular equation in the multiplier μ, solved
+   by safeguarded Newton in the eigenbasis of W^-½MᵀMW^-½, warm-started from the last step)
+   lands in the box and meets every row: the optimum of a relaxation that is feasible, hence
+   the optimum;
+3. otherwise clarabel's primal (rows and box nonnegative, plus the cone), its answer checked
+   against every constraint before it is called solved;
+4. no input meets everything: the cone's and the rows' violations get nonnegative slacks with a
+   large linear penalty while the box stays hard; applied, and reported ``infeasible``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import clarabel
+import numpy as np
+
+from .safety_filter import (
+    INFEASIBLE,
+    SHORTCUT,
+    SOLVED,
+    UNCERTIFIED,
+    ClarabelQP,
+)
+
+_FEAS = 1e-9
+_PENALTY = 1e6
+_OK = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
+_INF = (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible)
+
+
+@dataclass(frozen=True)
+class QuadraticCone:
+    """½‖y0 + M u‖² <= s0 + g·u, with M (p, m); ``name`` and ``h`` for the equation panel."""
+
+    y0: np.ndarray
+    M: np.ndarray
+    s0: float
+    g: np.ndarray
+    name: str = "cone"
+
+    def margin(self, u: np.ndarray) -> float:
+        """s0 + g·u - ½‖y0 + M u‖²: >= 0 where the condition holds."""
+        y = self.y0 + self.M @ u
+        return self.s0 + float(self.g @ u) - 0.5 * float(y @ y)
+
+    def scale(self) -> float:
+        """The size of the terms, for a relative tolerance."""
+        return 1.0 + abs(self.s0) + 0.5 * float(self.y0 @ self.y0)
+
+    def soc(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A_c, b_c) with b_c - A_c u = (s + ½, y, s - ½) in the second-order cone."""
+        p, m = self.M.shape
+        A = np.empty((p + 2, m))
+        A[0] = -self.g
+        A[1:p + 1] = -self.M
+        A[p + 1] = -self.g
+        b = np.empty(p + 2)
+        b[0] = self.s0 + 0.5
+        b[1:p + 1] = self.y0
+        b[p + 1] = self.s0 - 0.5
+        return A, b
+
+
+def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray,
+            mu0: float = 0.0) -> tuple[np.ndarray, float] | None:
+    """argmin ½(u - r)ᵀdiag(w)(u - r) subject to the cone alone, and its multiplier μ.
+
+    Stationarity gives (W + μMᵀM) u = W r + μ(g - Mᵀy0); in ũ = W^½u and the eigenbasis of
+    M̃ᵀM̃ (M̃ = M W^-½) every coordinate is z_i(μ) = (ρ_i - μe_i)/(1 + μλ_i), and the cone's
+    violation φ(μ) = Σ ½λ_i z_i² + e_i z_i + κ falls monotonically in μ, so its root is found by
+    Newton's method inside a shrinking bracket. None if it does not converge (never seen)."""
+    s = 1.0 / np.sqrt(w)
+    Mt = cone.M * s
+    lam, V = np.linalg.eigh(Mt.T @ Mt)
+    lam = np.maximum(lam, 0.0)
+    rho = V.T @ (r / s)
+    e = V.T @ (Mt.T @ cone.y0 - cone.g * s)
+    kappa = 0.5 * float(cone.y0 @ cone.y0) - cone.s0
+    c = e + lam * rho  # φ'(μ) = -Σ c_i² / (1 + μλ_i)³
+
+    def phi(mu: float) -> tuple[float, float]:
+        den = 1.0 + mu * lam
+        z = (rho - mu * e) / den
+        val = float(z @ (0.5 * lam * z + e)) + kappa
+        return val, -float(c @ (c / den**3))
+
+    val, der = phi(0.0)
+    if val <= 0.0:
+        return r.copy(), 0.0
+    flat = lam <= 1e-14 * max(float(lam.max()), 1e-300)
+    if not (np.abs(e[flat]) > 0.0).any():  # φ(∞) = min of the violation: > 0, no point meets it
+        lowest = kappa - 0.5 * float(e[~flat] @ (e[~flat] / lam[~flat]))
+        if lowest > 0.0:
+            return None
+    lo, hi = 0.0, math.inf
+    mu = mu0 if mu0 > 0.0 else 0.0
+    if mu > 0.0:
+        val, der = phi(mu)
+        if val > 0.0:
+            lo = mu
+        else:
+            hi = mu
+    tol = 1e-13 * (1.0 + abs(kappa) + float(np.abs(e) @ np.abs(rho)))
+    for _ in range(60):
+        if abs(val) <= tol or der >= 0.0 or mu > 1e150:
+            break
+        step = mu - val / der
+        if not lo <= step <= hi or step == mu:
+            step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * mu, 1.0)
+        mu = step
+        val, der = phi(mu)
+        if val > 0.0:
+            lo = mu
+        else:
+            hi = mu
+        if math.isfinite(hi) and hi - lo <= 1e-15 * hi:
+            break
+    if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):  # no root: the cone's set is empty
+        return None
+    z = (rho - mu * e) / (1.0 + mu * lam)
+    return (V @ z) * s, mu
+
+
+class ConeQP:
+    """The filter's QP with one quadratic cone beside its k rows and the input box."""
+
+    def __init__(self, m: int, k: int, p: int) -> None:
+        self.m, self.k, self.p = m, k, p
+        self._mu = 0.0
+        self._qp: ClarabelQP | None = None
+        self._relaxed: ClarabelQP | None = None
+
+    def solve(self, r: np.ndarray, w: np.ndarray, A: np.ndarray, b: np.ndarray,
+              lo: np.ndarray, hi: np.ndarray, cone: QuadraticCone,
+              shortcut: bool = True) -> tuple[np.ndarray, str]:
+        """(u, status) for min ½(u - r)ᵀdiag(w)(u - r) s.t. A u >= b, lo <= u <= hi, cone.
+        ``shortcut=False`` goes straight to clarabel (benchmarks, cross-checks)."""
+        tol_rows = _FEAS * (1.0 + np.abs(b))
+        tol_cone = _FEAS * cone.scale()
+        if not shortcut:
+            return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
+        u0 = np.minimum(np.maximum(r, lo), hi)
+        if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
+            return u0, SHORTCUT
+        found = project(cone, r, w, self._mu)
+        if found is not None:
+            u1, mu = found
+            if ((u1 >= lo - 1e-12).all() and (u1 <= hi + 1e-12).all()
+                    and self._holds(u1, A, b, tol_rows)):
+                self._mu = mu
+                return np.minimum(np.maximum(u1, lo), hi), SHORTCUT
+        return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
+
+    @staticmethod
+    def _holds(u, A, b, tol) -> bool:
+        return A.shape[0] == 0 or bool((A @ u - b >= -tol).all())
+
+    def _clarabel(self, r, w, A, b, lo, hi, cone, tol_rows, tol_cone) -> tuple[np.ndarray, str]:
+        m, k, p = self.m, self.k, self.p
+        Ac, bc = cone.soc()
+        nl = k + 2 * m
+        C = np.vstack([-A, np.eye(m), -np.eye(m), Ac])
+        d = np.concatenate([-b, hi, -lo, bc])
+        if self._qp is None:
+            self._qp = ClarabelQP(np.eye(m, dtype=bool), np.ones((nl + p + 2, m), bool),
+                                  [clarabel.NonnegativeConeT(nl), clarabel.SecondOrderConeT(p + 2)],
+                                  tol=1e-8, P0=np.diag(w))
+        sol = self._qp.solve(P=np.diag(w), q=-w * r, A=C, b=d)
+        x = np.array(sol.x)
+        # Even an unfinished solve (InsufficientProgress, NumericalError: the cone's scale
+        # differs from the box's by orders) usually names the right active set: polish it.
+        if sol.status not in _INF and x.shape == (m,) and np.isfinite(x).all():
+            polished = self._polish(sol, r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
+            if polished is not None:
+                return polished, SOLVED
+            if sol.status in _OK:
+                return np.minimum(np.maximum(x, lo), hi), UNCERTIFIED
+        return self._fallback(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
+
+    def _polish(self, sol, r, w, A, b, lo, hi, cone, tol_rows, tol_cone) -> np.ndarray | None:
+        """clarabel's answer is only as exact as its tolerance (1e-4 off on these problems):
+        take the box sides its multipliers hold, project exactly onto the cone in the other
+        coordinates, and certify the result (feasible, every held side pushed outward by the
+        gradient), correcting the guess of held sides from the result a few times. Answers with
+        an active row are not polished (no lesson has rows and a cone at once)."""
+        m, k = self.m, self.k
+        x = np.minimum(np.maximum(np.array(sol.x), lo), hi)
+        z, sl = np.array(sol.z), np.array(sol.s)
+        if k and (z[:k] > sl[:k]).any():
+            return None
+        at_hi = z[k:k + m] > sl[k:k + m]
+        at_lo = z[k + m:k + 2 * m] > sl[k + m:k + 2 * m]
+        for _ in range(m + 1):
+            fixed = at_lo | at_hi
+            free = ~fixed
+            u = np.where(at_lo, lo, np.where(at_hi, hi, x))
+            mu = 0.0
+            if free.any():
+                sub = QuadraticCone(cone.y0 + cone.M[:, fixed] @ u[fixed], cone.M[:, free],
+                                    cone.s0 + float(cone.g[fixed] @ u[fixed]), cone.g[free])
+                found = project(sub, r[free], w[free], self._mu)
+                if found is None:
+                    return None
+                u[free], mu = found
+            grad = w * (u - r) + mu * (cone.M.T @ (cone.y0 + cone.M @ u) - cone.g)
+            gtol = 1e-9 * (1.0 + np.abs(w * (u - r)))
+            below = free & (u < lo - 1e-12)
+            above = free & (u > hi + 1e-12)
+            wrong_lo = at_lo & (grad < -gtol)
+            wrong_hi = at_hi & (grad > gtol)
+            if not (below.any() or above.any() or wrong_lo.any() or wrong_hi.any()):
+                u = np.minimum(np.maximum(u, lo), hi)
+                if cone.margin(u) < -tol_cone or not self._holds(u, A, b, tol_rows):
+                    return None
+                self._mu = mu
+                return u
+            at_lo = (at_lo & ~wrong_lo) | below
+            at_hi = (at_hi & ~wrong_hi) | above
+        return None
+
+    def _fallback(self, r, w, A, b, lo, hi, cone, tol_rows, tol_cone) -> tuple[np.ndarray, str]:
+        """Slacks σ >= 0 on the cone (½‖y‖² <= s + σ₀) and on each row (a u + σ_i >= b_i),
+        penalised linearly so that any input that meets them is preferred; the box stays hard."""
+        m, k, p = self.m, self.k, self.p
+        n = m + 1 + k
+        nl = k + 2 * m + 1 + k
+        Ac, bc = cone.soc()
+        C = np.zeros((nl + p + 2, n))
+        C[:k, :m] = -A
+        C[:k, m + 1:] = -np.eye(k)
+        C[k:k + m, :m] = np.eye(m)
+        C[k + m:k + 2 * m, :m] = -np.eye(m)
+        C[k + 2 * m:nl, m:] = -np.eye(1 + k)
+        C[nl:, :m] = Ac
+        C[nl, m] = C[nl + p + 1, m] = -1.0  # s + σ₀ in both linear entries of the cone
+        d = np.concatenate([-b, hi, -lo, np.zeros(1 + k), bc])
+        P = np.zeros((n, n))
+        P[:m, :m] = np.diag(w)
+        q = np.concatenate([-w * r, np.full(1 + k, _PENALTY)])
+        if self._relaxed is None:
+            self._relaxed = ClarabelQP(P != 0, np.ones_like(C, bool),
+                                       [clarabel.NonnegativeConeT(nl),
+                                        clarabel.SecondOrderConeT(p + 2)], tol=1e-9, P0=P)
+        sol = self._relaxed.solve(P=P, q=q, A=C, b=d)
+        x = np.array(sol.x)
+        if x.shape != (n,) or not np.isfinite(x).all():
+            return np.minimum(np.maximum(r, lo), hi), INFEASIBLE
+        u = np.minimum(np.maximum(x[:m], lo), hi)
+        ok = self._holds(u, A, b, 10 * tol_rows) and cone.margin(u) >= -10 * tol_cone
+        return u, UNCERTIFIED if ok else INFEASIBLE  # feasible after all, but not certified

@@ -1,0 +1,103 @@
+"""Several PUMA 560s as one Pinocchio model, so one pass computes every arm at once.
+
+Lesson 4 simulates the solid robot and two ghosts side by side, each with its own filter. Three
+separate models cost three rounds of Python around every kinematics and dynamics call; stacked
+as independent subtrees of one 6n-joint model (the same joints, placements, inertias and rotor
+inertias, names prefixed per arm) they cost one: the mass matrix is block diagonal, gravity and
+Coriolis terms are per block, and each arm's wrist centre is a frame of its own.
+
+``update(Q, V)`` runs ``computeAllTerms`` (kinematics, joint Jacobians, M, nonlinear effects,
+gravity) and places the wrist frames; the other methods read that pass.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pinocchio as pin
+
+from .puma560 import WRIST_FRAME, _model
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@functools.cache
+def _team_model(n: int, with_armature: bool) -> tuple[pin.Model, tuple[int, ...]]:
+    """n copies of the PUMA, each hanging from the universe, and their wrist frame ids."""
+    one = _model(with_armature)
+    team = pin.Model()
+    team.gravity = one.gravity
+    wrist = one.frames[one.getFrameId(WRIST_FRAME)]
+    frames = []
+    for arm in range(n):
+        offset = team.njoints - 1
+        for j in range(1, one.njoints):
+            parent = one.parents[j]
+            jid = team.addJoint(0 if parent == 0 else parent + offset, one.joints[j],
+                                one.jointPlacements[j], f"arm{arm}_{one.names[j]}")
+            team.appendBodyToJoint(jid, one.inertias[j], pin.SE3.Identity())
+            team.addJointFrame(jid)
+        frames.append(team.addFrame(pin.Frame(f"arm{arm}_{WRIST_FRAME}",
+                                              wrist.parentJoint + offset, wrist.placement,
+                                              pin.FrameType.OP_FRAME)))
+    team.armature = np.tile(np.asarray(one.armature, float), n)
+    return team, tuple(frames)
+
+
+class PumaTeam:
+    """n PUMA 560 arms in one Pinocchio model; states are (n, 6) arrays, one row per arm."""
+
+    def __init__(self, n: int, with_armature: bool = True) -> None:
+        self.n = n
+        self.model, self._wrists = _team_model(n, with_armature)
+        self.data = self.model.createData()
+        self._blocks = [slice(6 * i, 6 * i + 6) for i in range(n)]
+        self._xyz = [self.data.oMf[f].translation for f in self._wrists]  # live views
+
+    def update(self, Q: np.ndarray, V: np.ndarray) -> None:
+        """One pass at joint positions Q and velocities V (both (n, 6))."""
+        m, d = self.model, self.data
+        pin.computeAllTerms(m, d, Q.reshape(-1), V.reshape(-1))
+        for f in self._wrists:
+            pin.updateFramePlacement(m, d, f)
+
+    def wrists(self) -> np.ndarray:
+        """(n, 3) wrist-centre positions."""
+        return np.array(self._xyz)
+
+    def jacobians(self) -> np.ndarray:
+        """(n, 3, 6) translational wrist Jacobians, LOCAL_WORLD_ALIGNED: ṗ = J q̇."""
+        m, d = self.model, self.data
+        return np.array([pin.getFrameJacobian(m, d, f, _LWA)[:3, b]
+                         for f, b in zip(self._wrists, self._blocks, strict=True)])
+
+    def mass_block(self, i: int) -> np.ndarray:
+        """Arm i's joint-space inertia D(q) (6, 6), symmetric, rotor inertia included."""
+        b = self._blocks[i]
+        upper = np.triu(self.data.M[b, b])
+        return upper + np.triu(upper, 1).T
+
+    def nonlinear(self) -> np.ndarray:
+        """(n, 6) C(q, q̇)q̇ + G(q) per arm."""
+        return self.data.nle.reshape(self.n, 6).copy()
+
+    def gravity(self) -> np.ndarray:
+        """(n, 6) G(q) per arm."""
+        return self.data.g.reshape(self.n, 6).copy()
+
+    def factor(self) -> None:
+        """Factor the pass's M = U diag(D) Uᵀ in ``data`` (for ``accelerations``, D⁻¹, U, D)."""
+        pin.cholesky.decompose(self.model, self.data)
+
+    def inverse_mass(self) -> np.ndarray:
+        """M⁻¹ (6n, 6n, block diagonal), after ``factor``."""
+        return pin.cholesky.computeMinv(self.model, self.data)
+
+    def accelerations(self, tau: np.ndarray, factored: bool = False) -> np.ndarray:
+        """(n, 6) q̈ = D⁻¹(τ - C q̇ - G) per arm from the pass's M and nonlinear effects (the
+        articulated-body algorithm gives the same numbers)."""
+        if not factored:
+            self.factor()
+        return pin.cholesky.solve(self.model, self.data,
+                                  tau.reshape(-1) - self.data.nle).reshape(self.n, 6)
