@@ -159,6 +159,7 @@ class EnergyCBF(Lesson):
     # -- setup -----------------------------------------------------------------------------
     def _setup(self) -> None:
         self.modes = MODES if self.p["ghosts"] else (self.p["mode"],)
+        self._columns = [MODES.index(m) for m in self.modes]  # each arm's History columns
         self.robot = Puma560(with_armature=True)  # stability checks; the model is shared
         self.team = PumaTeam(len(self.modes))
         q0 = np.array(self.p["q0"], dtype=float)
@@ -255,8 +256,8 @@ class EnergyCBF(Lesson):
         return res.u
 
     def _report(self, arm: ArmState) -> None:
-        self.h_D, self.kinetic, _, J_h = self.energy.values(arm)
-        self.terms = self.energy.terms(arm, J_h)
+        self.h_D, self.kinetic = self.energy.values(arm)[:2]
+        self.terms = self.energy.terms(arm)
 
     # -- stepping ------------------------------------------------------------------------------
     def _pass(self) -> None:
@@ -287,21 +288,24 @@ class EnergyCBF(Lesson):
             self.live.result = res
         if self.k % 100 == 0 and self._times:  # a running median is not worth a sort per step
             self._median = float(np.median(self._times[-1000:]))
-        # Each term of the energy condition (the QP after eq. 14) at the current state.
         u, v = self.U[main], self.V[main]
-        self.live.extra = {"h": float(self.h[main]), "h_D": self.h_D,
-                           "kinetic energy": self.kinetic, **self.terms,
-                           "−q̇ᵀK q̇_d": -float(v @ (self.K * u)),
-                           "−γ h_D": -self.p["gamma"] * self.h_D}
-        hs = [float(self.h[self.modes.index(m)]) if m in self.modes else math.nan
-              for m in MODES]
-        gaps = [1e3 * self.clearance.gap(h) if math.isfinite(h) else math.nan for h in hs]
-        gap = self.clearance.gap(float(self.h[main]))
-        err = float(np.linalg.norm(v - u))
+        self.live.defer_extra(self._extra(float(self.h[main]), u.copy(), v.copy()))
+        gaps = 1e3 * (np.sqrt(np.maximum(self.h + self.r_sum**2, 0.0)) - self.r_sum)
+        hs = np.full(len(MODES), math.nan)
+        by_mode = np.full(len(MODES), math.nan)
+        hs[self._columns], by_mode[self._columns] = self.h, gaps
         self.history.append((self.t, *self.Q[main], *v, *u, self.h[main], self.h_D,
-                             self.kinetic, gap, 1e3 * gap, err, *hs, *gaps, *self.P[main], cost,
+                             self.kinetic, 1e-3 * gaps[main], gaps[main],
+                             float(np.linalg.norm(v - u)), *hs, *by_mode, *self.P[main], cost,
                              self._median), res.status if res is not None else "off")
         self._advance()
+
+    def _extra(self, h: float, u: np.ndarray, v: np.ndarray):
+        """Each term of the energy condition (the QP after eq. 14) at this step, evaluated only
+        when a face reads it."""
+        h_D, kinetic, terms, K, gamma = self.h_D, self.kinetic, self.terms, self.K, self.p["gamma"]
+        return lambda: {"h": h, "h_D": h_D, "kinetic energy": kinetic, **terms,
+                        "−q̇ᵀK q̇_d": -float(v @ (K * u)), "−γ h_D": -gamma * h_D}
 
     def _advance(self) -> None:
         """Semi-implicit Euler on the full dynamics of every arm, from the pass's terms."""

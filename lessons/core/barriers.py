@@ -71,6 +71,11 @@ class RowBlock:
 
 def stack(rows: Sequence[Row | RowBlock]) -> tuple[np.ndarray, np.ndarray]:
     """The QP's A and b from rows and row blocks, in order."""
+    if len(rows) == 1:  # the 1 kHz common case: no list building
+        r = rows[0]
+        if isinstance(r, RowBlock):
+            return r.A, r.b
+        return r.lg_h.reshape(1, -1), np.array([r.b])
     if all(isinstance(r, Row) for r in rows):
         A = np.array([r.lg_h for r in rows], dtype=float).reshape(len(rows), -1)
         return A, np.array([r.b for r in rows], dtype=float)

@@ -25,7 +25,7 @@ Lᵀ B = dt diag(d)^½ Uᵀ D⁻¹ K.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -50,6 +50,7 @@ class ArmState:
     D_inv: np.ndarray | None = None
     U: np.ndarray | None = None
     d: np.ndarray | None = None
+    cache: dict = field(default_factory=dict)  # the barrier's values at this state, once
 
 
 @dataclass(frozen=True)
@@ -64,22 +65,31 @@ class EnergyBarrier:
     name: str = "h_D"
 
     def values(self, arm: ArmState) -> tuple[float, float, float, np.ndarray]:
-        """(h_D, kinetic energy, h, J_h)."""
-        h = self.clearance.value(arm.p)
-        J_h = self.clearance.gradient(arm.p) @ arm.J
-        kinetic = 0.5 * float(arm.v @ arm.D @ arm.v)
-        return -kinetic + self.gamma_e * h, kinetic, h, J_h
+        """(h_D, kinetic energy, h, J_h), computed once per state."""
+        found = arm.cache.get("values")
+        if found is None:
+            d = arm.p - self.clearance.center
+            h = float(d @ d) - self.clearance.radius**2
+            J_h = 2.0 * d @ arm.J
+            v = arm.v
+            kinetic = 0.5 * float(v @ arm.D @ v)
+            found = arm.cache["values"] = (-kinetic + self.gamma_e * h, kinetic, h, J_h)
+        return found
 
-    def terms(self, arm: ArmState, J_h: np.ndarray) -> dict[str, float]:
+    def terms(self, arm: ArmState) -> dict[str, float]:
         """The input-free terms of ḣ_D, one by one, for the equation panel."""
-        v = arm.v
-        return {"γ_e J_h q̇": self.gamma_e * float(J_h @ v), "q̇ᵀK q̇": float(v @ (self.K * v)),
+        found = arm.cache.get("terms")
+        if found is None:
+            v, J_h = arm.v, self.values(arm)[3]
+            found = arm.cache["terms"] = {
+                "γ_e J_h q̇": self.gamma_e * float(J_h @ v), "q̇ᵀK q̇": float(v @ (self.K * v)),
                 "Gᵀq̇": 0.0 if self.gravity_compensation else float(arm.G @ v)}
+        return found
 
     def row(self, arm: ArmState, cond: Condition) -> Row:
         """The continuous condition ḣ_D >= -α(h_D) as one row in u."""
-        h_D, _, _, J_h = self.values(arm)
-        lf = sum(self.terms(arm, J_h).values())
+        h_D = self.values(arm)[0]
+        lf = sum(self.terms(arm).values())
         return Row(self.name, h_D, lf, -self.K * arm.v, cond.allowance(h_D))
 
     def cone(self, arm: ArmState, cond: Condition) -> QuadraticCone:

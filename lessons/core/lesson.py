@@ -63,14 +63,30 @@ class XYPlot:
 class Live:
     """The last filter step, evaluated term by term for the equation panel.
 
-    Lessons with many rows may ``defer_rows``: the Row objects are then built only when a face
-    actually reads them (a few times a second), not on every 1 ms step."""
+    Lessons with many rows may ``defer_rows`` (and ``defer_extra``): the objects are then
+    built only when a face actually reads them (a few times a second), not on every 1 ms
+    step."""
 
     def __init__(self) -> None:
         self._rows: list[Row] = []
         self._factory: Callable[[], list[Row]] | None = None
         self.result: FilterResult | None = None
-        self.extra: dict[str, float] = {}
+        self._extra: dict[str, float] = {}
+        self._extra_factory: Callable[[], dict[str, float]] | None = None
+
+    @property
+    def extra(self) -> dict[str, float]:
+        """Lesson-specific live terms (e.g. each term of the energy condition), by name."""
+        if self._extra_factory is not None:
+            self._extra, self._extra_factory = self._extra_factory(), None
+        return self._extra
+
+    @extra.setter
+    def extra(self, values: dict[str, float]) -> None:
+        self._extra, self._extra_factory = values, None
+
+    def defer_extra(self, factory: Callable[[], dict[str, float]]) -> None:
+        self._extra_factory = factory
 
     @property
     def rows(self) -> list[Row]:

@@ -54,13 +54,23 @@ class PumaTeam:
         self.data = self.model.createData()
         self._blocks = [slice(6 * i, 6 * i + 6) for i in range(n)]
         self._xyz = [self.data.oMf[f].translation for f in self._wrists]  # live views
+        nv = self.model.nv
+        lower = np.tril_indices(nv, -1)
+        self._lower = np.ravel_multi_index(lower, (nv, nv))
+        self._upper = np.ravel_multi_index(lower[::-1], (nv, nv))
+        self.M = np.zeros((nv, nv))
 
     def update(self, Q: np.ndarray, V: np.ndarray) -> None:
-        """One pass at joint positions Q and velocities V (both (n, 6))."""
+        """One pass at joint positions Q and velocities V (both (n, 6)); ``M`` is then the
+        whole symmetric mass matrix (Pinocchio fills only its upper triangle)."""
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, Q.reshape(-1), V.reshape(-1))
         for f in self._wrists:
             pin.updateFramePlacement(m, d, f)
+        M = d.M.copy()
+        flat = M.reshape(-1)
+        flat[self._lower] = flat[self._upper]
+        self.M = M
 
     def wrists(self) -> np.ndarray:
         """(n, 3) wrist-centre positions."""
@@ -73,10 +83,10 @@ class PumaTeam:
                          for f, b in zip(self._wrists, self._blocks, strict=True)])
 
     def mass_block(self, i: int) -> np.ndarray:
-        """Arm i's joint-space inertia D(q) (6, 6), symmetric, rotor inertia included."""
+        """Arm i's joint-space inertia D(q) (6, 6), symmetric, rotor inertia included (a view
+        into ``M``, valid until the next ``update``)."""
         b = self._blocks[i]
-        upper = np.triu(self.data.M[b, b])
-        return upper + np.triu(upper, 1).T
+        return self.M[b, b]
 
     def nonlinear(self) -> np.ndarray:
         """(n, 6) C(q, q̇)q̇ + G(q) per arm."""
