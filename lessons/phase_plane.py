@@ -16,7 +16,7 @@ from .core.barriers import (
 )
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
-from .core.safety_filter import INFEASIBLE, INVALID, SafetyFilter
+from .core.safety_filter import BAD, SafetyFilter
 from .core.scene import (
     BLACK,
     BLUE,
@@ -121,7 +121,7 @@ class PhasePlane(Lesson):
         A, b = stack(rows)
         res = self.filter.solve(self._u_des, A, b)
         self.live.rows, self.live.result = rows, res
-        if res.status in (INFEASIBLE, INVALID):
+        if res.status in BAD:
             self.bad_states.append((self.x[0], self.x[1]))
         u = float(res.u[0])
         self.history.append((self.t, self.x[0], self.x[1], self._u_des[0], u,

@@ -12,9 +12,7 @@ from collections import Counter
 import numpy as np
 
 from lessons.core.records import History
-from lessons.core.safety_filter import INFEASIBLE, INVALID
-
-BAD = (INFEASIBLE, INVALID)
+from lessons.core.safety_filter import BAD
 
 
 class StatusTally:

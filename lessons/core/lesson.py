@@ -19,7 +19,7 @@ import numpy as np
 from .barriers import Row
 from .params import Param, ParamError, ParamSet
 from .records import History
-from .safety_filter import INFEASIBLE, INVALID, FilterResult
+from .safety_filter import BAD, FilterResult
 from .scene import Scene
 
 MAX_STEPS = 1_000_000  # a run longer than this is refused: it would tie a process up for minutes
@@ -191,7 +191,7 @@ class Lesson(ABC):
         return {"lesson": self.id, **self.p}
 
     def infeasible_count(self) -> int:
-        return sum(1 for s in self.history.status if s in (INFEASIBLE, INVALID))
+        return sum(1 for s in self.history.status if s in BAD)
 
     def filter_times(self) -> np.ndarray:
         return self.history["filter_us"] if "filter_us" in self.history.index else np.zeros(0)

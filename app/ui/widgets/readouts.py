@@ -13,7 +13,15 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from lessons.core.barriers import Row
-from lessons.core.safety_filter import INFEASIBLE, INVALID, SHORTCUT, SOLVED, FilterResult
+from lessons.core.safety_filter import (
+    BAD,
+    INFEASIBLE,
+    INVALID,
+    SHORTCUT,
+    SOLVED,
+    UNCERTIFIED,
+    FilterResult,
+)
 
 from ..tally import StatusTally
 from .charts import css
@@ -21,7 +29,7 @@ from .mathml import latex_to_mathml
 
 _ACTIVE_TOL = 1e-6
 _STATUS_LABEL = {SHORTCUT: "shortcut", SOLVED: "QP solved", INFEASIBLE: "infeasible",
-                 INVALID: "invalid"}
+                 INVALID: "invalid", UNCERTIFIED: "uncertified"}
 CONDITION = latex_to_mathml(r"\dot h + \alpha(h) \ge 0")
 HDOT = latex_to_mathml(r"\dot h = L_f h + L_g h\,u")
 ALPHA = latex_to_mathml(r"-\alpha(h)")
@@ -136,7 +144,7 @@ def _result_html(result: FilterResult | None, median_us: float | None) -> str:
     if result is None:
         return ""
     status = _STATUS_LABEL.get(result.status, result.status)
-    s_cls = "cbf-bad" if result.status in (INFEASIBLE, INVALID) else "cbf-ok"
+    s_cls = "cbf-bad" if result.status in BAD else "cbf-ok"
     med = "" if median_us is None else f' <span class="cbf-dim">(median {median_us:.1f} µs)</span>'
     return (f'<div class="cbf-eq-foot"><span>u* = <b>{vec(result.u)}</b></span>'
             f'<span class="{s_cls}">{status}</span>'
