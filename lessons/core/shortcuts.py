@@ -8,8 +8,8 @@ stages share.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,13 +19,17 @@ Found = tuple[np.ndarray, np.ndarray] | None  # (u, A u - b), or None: not settl
 Hinv = Callable[[np.ndarray], np.ndarray]  # M -> H⁻¹ M for the step's weight
 
 
-@dataclass(frozen=True)
 class Box:
     """u_min <= u <= u_max, finite, with a 1e-12 tolerance and each input's mid and half range
-    (so the range of a row a·u over the box is a·mid ± |a|·rad)."""
+    (so the range of a row a·u over the box is a·mid ± |a|·rad). Built every step by lessons
+    whose box moves (lesson 5), so kept to a few array operations."""
 
-    lo: np.ndarray
-    hi: np.ndarray
+    __slots__ = ("lo", "hi", "lo_tol", "hi_tol", "mid", "rad")
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.lo, self.hi = lo, hi
+        self.lo_tol, self.hi_tol = lo - 1e-12, hi + 1e-12
+        self.mid, self.rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
 
     @classmethod
     def of(cls, u_min, u_max, m: int) -> Box:
@@ -35,15 +39,9 @@ class Box:
             lo = np.broadcast_to(lo, (m,)).copy()
         if hi.shape != (m,):
             hi = np.broadcast_to(hi, (m,)).copy()
-        if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo <= hi).all()):
+        if not (math.isfinite(float(lo.sum() + hi.sum())) and (lo <= hi).all()):
             raise ValueError("input box must be finite with u_min <= u_max")
         return cls(lo, hi)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "lo_tol", self.lo - 1e-12)
-        object.__setattr__(self, "hi_tol", self.hi + 1e-12)
-        object.__setattr__(self, "mid", 0.5 * (self.lo + self.hi))
-        object.__setattr__(self, "rad", 0.5 * (self.hi - self.lo))
 
     def contains(self, u: np.ndarray) -> bool:
         return bool((u >= self.lo_tol).all() and (u <= self.hi_tol).all())
