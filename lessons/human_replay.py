@@ -27,7 +27,7 @@ from .core.diagnosis import CONFLICT, NO_AUTHORITY, infeasible_reason
 from .core.distance_barrier import BrakingDistance, DistanceTerms
 from .core.lesson import Comparison, Lesson, Plot, XYPlot
 from .core.params import Param, ParamError
-from .core.safety_filter import INFEASIBLE, INVALID, SafetyFilter
+from .core.safety_filter import BAD, SafetyFilter
 from .core.scene import (
     BLACK,
     BLUE,
@@ -313,7 +313,7 @@ class HumanReplay(Lesson):
         self.live.result = res
         self.live.defer_rows(lambda: self.rows(terms))
         reason = (infeasible_reason(terms.rows.A, res)
-                  if res.status in (INFEASIBLE, INVALID) else 0)
+                  if res.status in BAD else 0)
         self._passes.pop(0)
         self._passes.append((P.copy(), vel.copy()))  # now [pass k - n_delay, ..., pass k]
         self._record(res, terms, reason, ee_filter)

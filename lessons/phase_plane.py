@@ -15,7 +15,7 @@ from .core.conditions import ALPHAS, CONDITIONS, Condition
 from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
-from .core.safety_filter import INFEASIBLE, INVALID, SafetyFilter
+from .core.safety_filter import BAD, SafetyFilter
 from .core.scene import (
     BLACK,
     BLUE,
@@ -157,7 +157,7 @@ class PhasePlane(Lesson):
         res = self.filter.enforce(self._u_des, rows)
         self.live.rows, self.live.result = rows, res
         reason = 0
-        if res.status in (INFEASIBLE, INVALID):
+        if res.status in BAD:
             self.bad_states.append((self.x[0], self.x[1]))
             reason = infeasible_reason(np.array([[r.lg_h[0]] for r in rows]), res)
         u = float(res.u[0])

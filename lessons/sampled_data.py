@@ -26,7 +26,7 @@ from .core.conditions import CONDITIONS, CONTINUOUS, Condition
 from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param, ParamError
-from .core.safety_filter import INFEASIBLE, INVALID, SafetyFilter
+from .core.safety_filter import BAD, SafetyFilter
 from .core.systems import DoubleIntegrator
 from .core.verdict import Tolerance
 
@@ -178,7 +178,7 @@ class SampledData(Lesson):
         self.pending.append((self.k + self.n_delay, self.u_cmd))
         self.samples.append((self.x[0], self.x[1]))
         reason = 0
-        if res.status in (INFEASIBLE, INVALID):
+        if res.status in BAD:
             reason = infeasible_reason(np.array([row.lg_h]), res)
         return res.time_us, res.status, reason
 

@@ -29,13 +29,8 @@ from dataclasses import dataclass
 import clarabel
 import numpy as np
 
-from .safety_filter import (
-    INFEASIBLE,
-    SHORTCUT,
-    SOLVED,
-    UNCERTIFIED,
-    ClarabelQP,
-)
+from .clarabel_qp import ClarabelQP
+from .filter_result import INFEASIBLE, SHORTCUT, SOLVED, UNCERTIFIED
 
 _FEAS = 1e-9
 _PENALTY = 1e6

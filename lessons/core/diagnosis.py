@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .safety_filter import INFEASIBLE, INVALID, FilterResult
+from .filter_result import INFEASIBLE, INVALID, UNCERTIFIED, FilterResult
 
-NONE, NO_AUTHORITY, CONFLICT, INVALID_INPUT = 0, 1, 2, 3
+NONE, NO_AUTHORITY, CONFLICT, INVALID_INPUT, NOT_CERTIFIED = 0, 1, 2, 3, 4
 REASONS = {
     NONE: "",
     NO_AUTHORITY: "a violated row has no control authority (no input changes it)",
     CONFLICT: "the rows conflict with each other or with the input bounds",
     INVALID_INPUT: "the filter was given a non-finite number",
+    NOT_CERTIFIED: "the solver's answer could not be certified optimal",
 }
 _AUTHORITY = 1e-9
 
@@ -28,6 +29,8 @@ def infeasible_reason(A: np.ndarray, result: FilterResult) -> int:
     """The reason code of one step (``NONE`` for a feasible one)."""
     if result.status == INVALID:
         return INVALID_INPUT
+    if result.status == UNCERTIFIED:
+        return NOT_CERTIFIED
     if result.status != INFEASIBLE:
         return NONE
     violated = result.margin < -1e-7 * (1.0 + np.abs(result.b))

@@ -20,7 +20,7 @@ from .barriers import Row
 from .diagnosis import REASONS
 from .params import Param, ParamError, ParamSet
 from .records import History
-from .safety_filter import INFEASIBLE, INVALID, FilterResult
+from .safety_filter import BAD, FilterResult
 from .scene import Scene
 from .verdict import Tolerance
 
@@ -213,7 +213,7 @@ class Lesson(ABC):
         return {"lesson": self.id, **self.p}
 
     def infeasible_count(self) -> int:
-        return sum(1 for s in self.history.status if s in (INFEASIBLE, INVALID))
+        return sum(1 for s in self.history.status if s in BAD)
 
     def filter_times(self) -> np.ndarray:
         return self.history["filter_us"] if "filter_us" in self.history.index else np.zeros(0)
