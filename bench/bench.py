@@ -2,10 +2,13 @@
 
     python bench/bench.py [LESSON ...] [--set NAME=VALUE]
 
-For each lesson: a headless run with its defaults gives the real-time factor (simulated seconds
-per wall second, whole step: model, filter, integration, recording). The QPs that run posed are
-captured and replayed twice: through ``SafetyFilter.solve`` (exact shortcut first, clarabel
-when needed) and straight into the reused clarabel solver (every step a real QP). Medians and
+For each lesson: headless runs with its defaults give the whole-step cost and the real-time
+factor (simulated seconds per second: model, filter, integration, recording), the best of
+``--repeat`` runs, both in wall time and in this process's CPU time (on a shared machine the
+CPU figure is the steadier one; the project asks for a real-time factor of at least 20). The
+QPs the run posed are captured and replayed twice: through ``SafetyFilter.solve`` (exact
+shortcuts first, clarabel when needed) and straight into clarabel (every step a real QP);
+a QP with a cone (lesson 4's discrete energy condition) is replayed the same way. Medians and
 p99 in µs. The article reports ~19 µs per QP (C++, i7-9700K). Machines here are noisy: compare
 numbers within one run.
 
@@ -65,36 +68,52 @@ def _replay(calls, force_qp: bool) -> list[float]:
         H = kw.get("H", args[3] if len(args) > 3 else None)
         filt.set_box(*box)  # the box in force when the lesson asked (lesson 5 moves it)
         t0 = time.perf_counter()
-        filt.solve(u_ref, A, b, H=H, use_shortcut=not force_qp)
+        filt.solve(u_ref, A, b, H=H, use_shortcut=not force_qp, cone=kw.get("cone"))
         out.append((time.perf_counter() - t0) * 1e6)
     return out
 
 
-def bench_lesson(lesson_id: str, assignments: list[str]) -> None:
+def _timed_run(cls, values) -> tuple[object, float, float]:
+    """(lesson, wall s, CPU s) of one whole headless run."""
+    lesson = cls(**values)
+    w0, c0 = time.perf_counter(), time.process_time()
+    lesson.run()
+    return lesson, time.perf_counter() - w0, time.process_time() - c0
+
+
+def bench_lesson(lesson_id: str, assignments: list[str], repeat: int = 3) -> None:
     cls = REGISTRY[lesson_id]
     values = ParamSet(cls.PARAMS).parse_assignments(assignments)
-    lesson = cls(**values)
-    t0 = time.perf_counter()
-    lesson.run()
-    wall = time.perf_counter() - t0
-    sim = lesson.n_steps * lesson.p["dt"]
+    runs = [_timed_run(cls, values) for _ in range(repeat)]
+    lesson = runs[0][0]
+    wall, cpu = min(r[1] for r in runs), min(r[2] for r in runs)
+    n = lesson.n_steps
+    sim = n * lesson.p["dt"]
     with Recorder() as rec:
         cls(**values).run()
     calls = rec.calls[:: max(1, len(rec.calls) // 5000)]
     counts = {s: lesson.history.status.count(s) for s in set(lesson.history.status)}
     label = " ".join([lesson_id, *assignments])
-    print(f"\n{label}  ({lesson.n_steps} steps of {lesson.p['dt'] * 1e3:g} ms; "
-          f"statuses {counts})")
-    print(f"  whole step         {wall / lesson.n_steps * 1e6:8.2f} µs   "
-          f"real-time factor {sim / wall:8.1f}")
+    print(f"\n{label}  ({n} steps of {lesson.p['dt'] * 1e3:g} ms; statuses {counts})")
+    print(f"  whole step  cpu {cpu / n * 1e6:8.2f} µs  real-time factor {sim / cpu:6.1f}   "
+          f"(wall {wall / n * 1e6:8.2f} µs, {sim / wall:6.1f})")
     if calls:
-        print(f"  filter (shortcut)  {_stats(_replay(calls, force_qp=False))}")
-        print(f"  filter (clarabel)  {_stats(_replay(calls, force_qp=True))}")
+        coned = any(kw.get("cone") is not None for _, _, kw, _ in calls)
+        kind = "with a cone" if coned else "shortcut"
+        print(f"  filter ({kind:>11s}) {_stats(_replay(calls, force_qp=False))}")
+        print(f"  filter (   clarabel) {_stats(_replay(calls, force_qp=True))}")
 
 
 # Extra variants worth their own line: the energy lesson's single arm (no ghosts) is the
-# figure to compare with the article's simulation.
-VARIANTS = {"energy-cbf": [["ghosts=false"], ["ghosts=false", "mode=kinematic"]]}
+# figure to compare with the article's simulation; its discrete condition is the filter step
+# with a cone (issue 10 asks for a median of at most the article's 19 µs); lesson 6's discrete
+# condition.
+VARIANTS = {"energy-cbf": [["ghosts=false"], ["ghosts=false", "mode=kinematic"],
+                           ["ghosts=false", "condition=discrete"],
+                           ["ghosts=false", "condition=discrete", "gamma=1000"]],
+            "phase-plane": [["condition=discrete"]],
+            "sampled-data": [["condition=discrete"]],
+            "human-replay": [["condition=continuous"]]}
 
 
 def main() -> None:
@@ -102,12 +121,13 @@ def main() -> None:
     ap.add_argument("lessons", nargs="*", default=list(REGISTRY))
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--no-table", action="store_true", help="skip the solver comparison")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per lesson (best counts)")
     args = ap.parse_args()
     print(f"CBF Lab benchmark, python {sys.version.split()[0]}, article QP figure: ~19 µs")
     for lesson_id in args.lessons:
-        bench_lesson(lesson_id, args.set)
+        bench_lesson(lesson_id, args.set, args.repeat)
         for extra in VARIANTS.get(lesson_id, []) if not args.set else []:
-            bench_lesson(lesson_id, extra)
+            bench_lesson(lesson_id, extra, args.repeat)
     if not args.no_table:
         from qp_record import RUNS, record
         from qp_table import print_table

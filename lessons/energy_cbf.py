@@ -215,10 +215,10 @@ class EnergyCBF(Lesson):
     def arm_state(self, i: int, factor: bool) -> ArmState:
         """Arm i as the last pass left it; ``factor`` adds D⁻¹ and D's factor (discrete)."""
         team, b = self.team, slice(6 * i, 6 * i + 6)
-        d = team.data
         state = ArmState(self.Q[i], self.V[i], self.P[i], self.J[i], team.mass_block(i),
-                         self.nle[i], self.G[i])
+                         self.nle[i], self.G[i], h=float(self.h[i]), J_h=self.J_h[i])
         if factor:
+            d = team.data
             state.D_inv = self.D_inv[b, b]
             state.U, state.d = d.U[b, b], d.D[b]
         return state
@@ -233,7 +233,7 @@ class EnergyCBF(Lesson):
             return self.qdot_des
         filt = self.filters[mode]
         if mode == "kinematic":
-            row = self.clearance.through(self.P[i], self.J[i], self.condition)
+            row = self.clearance.row_at(float(self.h[i]), self.J_h[i], self.condition)
             res = filt.enforce(self.qdot_des, [row])
             rows = [row]
             if report:
@@ -262,7 +262,8 @@ class EnergyCBF(Lesson):
     # -- stepping ------------------------------------------------------------------------------
     def _pass(self) -> None:
         """One Pinocchio pass for every arm: wrists, Jacobians, inertia, nonlinear effects,
-        gravity, and D's factor (for the dynamics, and the discrete cone)."""
+        gravity, D's factor (for the dynamics, and the discrete cone), and every arm's
+        clearance h and its gradient J_h at once."""
         team = self.team
         team.update(self.Q, self.V)
         self.P = team.wrists()
@@ -272,8 +273,7 @@ class EnergyCBF(Lesson):
         team.factor()
         self.D_inv = (team.inverse_mass()
                       if self.condition.discrete and "energy" in self.modes else None)
-        r = self.P - self.p_obs
-        self.h = np.einsum("ij,ij->i", r, r) - self.r_sum**2
+        self.h, self.J_h = self.clearance.through_many(self.P, self.J)
 
     def _step(self) -> None:
         self._pass()
@@ -289,15 +289,18 @@ class EnergyCBF(Lesson):
         if self.k % 100 == 0 and self._times:  # a running median is not worth a sort per step
             self._median = float(np.median(self._times[-1000:]))
         u, v = self.U[main], self.V[main]
-        self.live.defer_extra(self._extra(float(self.h[main]), u.copy(), v.copy()))
-        gaps = 1e3 * (np.sqrt(np.maximum(self.h + self.r_sum**2, 0.0)) - self.r_sum)
-        hs = np.full(len(MODES), math.nan)
-        by_mode = np.full(len(MODES), math.nan)
-        hs[self._columns], by_mode[self._columns] = self.h, gaps
-        self.history.append((self.t, *self.Q[main], *v, *u, self.h[main], self.h_D,
-                             self.kinetic, 1e-3 * gaps[main], gaps[main],
-                             float(np.linalg.norm(v - u)), *hs, *by_mode, *self.P[main], cost,
-                             self._median), res.status if res is not None else "off")
+        hs = self.h.tolist()
+        self.live.defer_extra(self._extra(hs[main], u.copy(), v.copy()))
+        r, r2 = self.r_sum, self.r_sum**2
+        gaps = [1e3 * (math.sqrt(max(h + r2, 0.0)) - r) for h in hs]
+        by_mode_h, by_mode_gap = [math.nan] * 3, [math.nan] * 3
+        for col, h, gap in zip(self._columns, hs, gaps, strict=True):
+            by_mode_h[col], by_mode_gap[col] = h, gap
+        e = v - u
+        row = [self.t, *self.Q[main].tolist(), *v.tolist(), *u.tolist(), hs[main], self.h_D,
+               self.kinetic, 1e-3 * gaps[main], gaps[main], math.sqrt(float(e @ e)),
+               *by_mode_h, *by_mode_gap, *self.P[main].tolist(), cost, self._median]
+        self.history.append(row, res.status if res is not None else "off")
         self._advance()
 
     def _extra(self, h: float, u: np.ndarray, v: np.ndarray):
@@ -309,12 +312,13 @@ class EnergyCBF(Lesson):
 
     def _advance(self) -> None:
         """Semi-implicit Euler on the full dynamics of every arm, from the pass's terms."""
-        tau = -self.K * (self.V - self.U)
+        tau = self.K * (self.U - self.V)
         if self.p["gravity_compensation"]:
-            tau = tau + self.G
+            tau += self.G
         acc = self.team.accelerations(tau, factored=True)
-        self.V = self.V + self.p["dt"] * acc
-        self.Q = self.Q + self.p["dt"] * self.V
+        dt = self.p["dt"]
+        self.V = self.V + dt * acc
+        self.Q = self.Q + dt * self.V
 
     # -- drawing -------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:

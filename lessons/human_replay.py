@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 from scipy.signal import savgol_filter
 
 from . import recordings
@@ -210,6 +211,8 @@ class HumanReplay(Lesson):
         self.h_points = np.zeros(k)
         P, _, _, vel = self.robot.points(self.q_cmd, self.v_cmd)
         self.line_center = P[-1].copy()
+        self._center = self.line_center.tolist()
+        self._eps_eye = POSTURE_WEIGHT * np.eye(6)
         # The filter's pass of each step: with the predictor on, the robot reaches the state
         # the filter planned from n_delay steps later, so scoring reads the pass from then.
         self._passes = [(P.copy(), vel.copy())] * (n_delay + 1)
@@ -254,9 +257,10 @@ class HumanReplay(Lesson):
         """Back and forth along y through the start point: position, velocity, acceleration."""
         w = 2 * math.pi / self.p["line_period"]
         A = self.p["line_half_length"]
-        e = np.array([0.0, 1.0, 0.0])
-        s = math.sin(w * t)
-        return (self.line_center + A * s * e, A * w * math.cos(w * t) * e, -A * w * w * s * e)
+        s, c = math.sin(w * t), math.cos(w * t)
+        x, y, z = self._center
+        return (np.array([x, y + A * s, z]), np.array([0.0, A * w * c, 0.0]),
+                np.array([0.0, -A * w * w * s, 0.0]))
 
     # -- one control step -------------------------------------------------------------------------
     def _observe(self) -> None:
@@ -275,16 +279,18 @@ class HumanReplay(Lesson):
         """The same rows as objects, for the live equation panel."""
         return terms.rows.rows() if terms.rows is not None else []
 
-    def _objective(self, q, v, t_eff: float) -> tuple[np.ndarray, np.ndarray]:
-        """H and the unconstrained optimum of QP (18)'s objective at the filter's state."""
-        P, Js, drifts, _ = self.robot.points(q, v)
+    def _objective(self, q, v, t_eff: float, kinematics=None) -> tuple[np.ndarray, np.ndarray]:
+        """H and the unconstrained optimum of QP (18)'s objective at the filter's state
+        (``kinematics``: this state's ``Cobot.points``, when the step already has them)."""
+        P, Js, drifts, _ = kinematics or self.robot.points(q, v)
         p_ee, J, drift = P[-1], Js[-1], drifts[-1]  # the tool point is the end effector
         p_ref, v_ref, a_ref = self.reference(t_eff)
         u_des = a_ref + self.KP * (p_ref - p_ee) + self.KD * (v_ref - J @ v)
         qdd_post = self.KP_POST * (self.robot.q_home - q) - self.KD_POST * v
-        M = J.T @ J + POSTURE_WEIGHT * np.eye(6)
+        M = J.T @ J + self._eps_eye
         rhs = J.T @ (u_des - drift) + POSTURE_WEIGHT * qdd_post
-        return 2.0 * M, np.linalg.solve(M, rhs)
+        _, x, info = dposv(M, rhs)  # M is SPD (JᵀJ + εI): Cholesky, LAPACK without numpy's wrap
+        return 2.0 * M, x if info == 0 else np.linalg.solve(M, rhs)
 
     def _filter_state(self) -> tuple[np.ndarray, np.ndarray, float]:
         if self.p["predictor"] or self.n_delay == 0:
@@ -300,10 +306,11 @@ class HumanReplay(Lesson):
             p_o, v_o, a_o = self.estimator.predict(self.t + p["delay"])
         else:
             p_o, v_o, a_o = self.estimator.estimate()
-        P, J, drift, vel = self.robot.points(q_f, v_f)  # the step's one kinematics pass
+        kinematics = self.robot.points(q_f, v_f)  # the step's one kinematics pass
+        P, J, drift, vel = kinematics  # fresh arrays every pass: safe to keep
         terms = self.barrier.rows(P, J, drift, vel, p_o, v_o, a_o, self.condition, p["margin"])
-        ee_filter = P[-1].copy()
-        H, u_ref = self._objective(q_f, v_f, t_eff)
+        ee_filter = P[-1]
+        H, u_ref = self._objective(q_f, v_f, t_eff, kinematics)
         dt = p["dt"]
         lo = np.maximum(-p["qddot_max"], (-p["qdot_max"] - self.v_cmd) / dt)
         hi = np.minimum(p["qddot_max"], (p["qdot_max"] - self.v_cmd) / dt)
@@ -315,7 +322,7 @@ class HumanReplay(Lesson):
         reason = (infeasible_reason(terms.rows.A, res)
                   if res.status in BAD else 0)
         self._passes.pop(0)
-        self._passes.append((P.copy(), vel.copy()))  # now [pass k - n_delay, ..., pass k]
+        self._passes.append((P, vel))  # now [pass k - n_delay, ..., pass k]
         self._record(res, terms, reason, ee_filter)
         self.v_cmd = self.v_cmd + dt * res.u
         self.q_cmd = self.q_cmd + dt * self.v_cmd
@@ -344,9 +351,11 @@ class HumanReplay(Lesson):
             ee_cmd = self.cmd_robot.ee(self.q_cmd, self.v_cmd)[0]
         ee_ref = self.reference(self.t)[0]
         d_min = float(true.d[i])
-        self.history.append((self.t, d_min, 1e3 * d_min, true.h.min(), self.h_points.min(),
-                             true.ddot[i], i, *p_true, *P_a[-1], *ee_cmd, *ee_ref, *q_a,
-                             terms.uncontrolled, reason, res.time_us), res.status)
+        self.history.append([self.t, d_min, 1e3 * d_min, float(true.h.min()),
+                             float(self.h_points.min()), float(true.ddot[i]), i,
+                             *p_true.tolist(), *P_a[-1].tolist(), *ee_cmd.tolist(),
+                             *ee_ref.tolist(), *q_a.tolist(), terms.uncontrolled, reason,
+                             res.time_us], res.status)
 
     # -- drawing ---------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:

@@ -175,3 +175,14 @@ def test_infeasible_reason_tells_authority_from_conflict():
     res = f.solve([0.0], np.array([[1.0], [-1.0]]), np.array([-1.0, -1.0]))
     assert infeasible_reason(np.array([[1.0], [-1.0]]), res) == NONE
     assert math.isfinite(res.u[0])
+
+
+@pytest.mark.parametrize("alpha", ["linear", "cubic", "atan"])
+def test_many_rows_at_once_get_the_same_allowance(alpha):
+    h = np.array([-2.0, -0.1, 0.0, 0.3, 5.0])
+    for kind in ("continuous", "discrete"):
+        cond = Condition.make(kind, alpha, 30.0, 0.05)
+        np.testing.assert_allclose(cond.allowance_many(h), [cond.allowance(x) for x in h],
+                                   atol=1e-12)
+        if kind == "discrete":
+            np.testing.assert_allclose(cond.floor_many(h), [cond.floor(x) for x in h], atol=1e-12)

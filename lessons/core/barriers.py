@@ -257,8 +257,11 @@ class PointBarrier(Barrier):
     def through(self, p: np.ndarray, J: np.ndarray, cond: Condition) -> Row:
         """Continuous: J_h u >= -α(h). Discrete: the tangent h(p) + T J_h u >= floor, which
         is the same row with the clipped decrement (the one-step linearisation of p(q))."""
-        h = self.value(p)
-        return Row(self.name, h, 0.0, self.gradient(p) @ J, cond.allowance(h))
+        return self.row_at(self.value(p), self.gradient(p) @ J, cond)
+
+    def row_at(self, h: float, J_h: np.ndarray, cond: Condition) -> Row:
+        """The row for a value h and joint-space gradient J_h already computed."""
+        return Row(self.name, h, 0.0, J_h, cond.allowance(h))
 
 
 @dataclass(frozen=True)
@@ -279,6 +282,11 @@ class SquaredDistance(PointBarrier):
     def gap(self, h: float) -> float:
         """The surface gap ‖x - c‖ - R that this h stands for (negative: overlap)."""
         return math.sqrt(max(h + self.radius**2, 0.0)) - self.radius
+
+    def through_many(self, P: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """h and J_h = 2(p - c)ᵀJ for n points at once: P (n, 3), J (n, 3, m)."""
+        d = P - self.center
+        return np.einsum("ij,ij->i", d, d) - self.radius**2, 2.0 * np.einsum("ij,ijk->ik", d, J)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 ALPHAS = ("linear", "cubic", "atan")
 ALPHA_LATEX = {"linear": r"\gamma h", "cubic": r"\gamma h^3", "atan": r"\gamma \arctan h"}
 CONTINUOUS = "continuous"
@@ -40,6 +42,13 @@ def class_k(kind: str, gamma: float) -> Callable[[float], float]:
     raise ValueError(f"alpha must be one of {', '.join(ALPHAS)}, not {kind!r}")
 
 
+def class_k_many(kind: str, gamma: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The same α, elementwise over an array of barrier values."""
+    if kind == "atan":
+        return lambda h: gamma * np.arctan(h)
+    return class_k(kind, gamma)
+
+
 @dataclass(frozen=True)
 class Condition:
     """The condition a barrier is turned into, with its α and, for ``discrete``, the period T
@@ -48,6 +57,8 @@ class Condition:
     kind: str
     alpha: Callable[[float], float]
     period: float = 0.0
+    alpha_many: Callable[[np.ndarray], np.ndarray] | None = None
+    gamma: float | None = None  # set when α = γh: the discrete rate is then min(γT, 1)
 
     def __post_init__(self) -> None:
         if self.kind not in CONDITIONS:
@@ -58,7 +69,8 @@ class Condition:
 
     @classmethod
     def make(cls, kind: str, alpha: str, gamma: float, period: float) -> Condition:
-        return cls(kind, class_k(alpha, gamma), period)
+        return cls(kind, class_k(alpha, gamma), period, class_k_many(alpha, gamma),
+                   gamma if alpha == "linear" else None)
 
     @property
     def discrete(self) -> bool:
@@ -78,3 +90,18 @@ class Condition:
     def floor(self, h: float) -> float:
         """Discrete only: the least h(x_{k+1}) allowed, h - δ (= (1 - min(γT, 1)) h)."""
         return h - self.period * self.allowance(h)
+
+    def allowance_many(self, h: np.ndarray) -> np.ndarray:
+        """``allowance`` for an array of barrier values (many rows at once)."""
+        if self.gamma is not None:  # α = γh: γh, or the capped rate min(γT, 1)/T times h
+            return (min(self.gamma * self.period, 1.0) / self.period if self.discrete
+                    else self.gamma) * h
+        alpha = self.alpha_many or np.vectorize(self.alpha, otypes=[float])
+        a = alpha(h)
+        if not self.discrete:
+            return a
+        delta = self.period * a
+        return np.where(np.abs(delta) > np.abs(h), h, delta) / self.period
+
+    def floor_many(self, h: np.ndarray) -> np.ndarray:
+        return h - self.period * self.allowance_many(h)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import clarabel
 import numpy as np
+from scipy.linalg.lapack import dsyevd
 
 from .clarabel_qp import ClarabelQP
 from .filter_result import INFEASIBLE, SHORTCUT, SOLVED, UNCERTIFIED
@@ -71,47 +72,58 @@ class QuadraticCone:
         return A, b
 
 
-def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray,
+def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
             mu0: float = 0.0) -> tuple[np.ndarray, float] | None:
-    """argmin ½(u - r)ᵀdiag(w)(u - r) subject to the cone alone, and its multiplier μ.
+    """argmin ½(u - r)ᵀdiag(w)(u - r) subject to the cone alone, and its multiplier μ
+    (``w`` None: unit weights).
 
     Stationarity gives (W + μMᵀM) u = W r + μ(g - Mᵀy0); in ũ = W^½u and the eigenbasis of
     M̃ᵀM̃ (M̃ = M W^-½) every coordinate is z_i(μ) = (ρ_i - μe_i)/(1 + μλ_i), and the cone's
-    violation φ(μ) = Σ ½λ_i z_i² + e_i z_i + κ falls monotonically in μ, so its root is found by
-    Newton's method inside a shrinking bracket. None if it does not converge (never seen)."""
-    s = 1.0 / np.sqrt(w)
-    Mt = cone.M * s
-    lam, V = np.linalg.eigh(Mt.T @ Mt)
-    lam = np.maximum(lam, 0.0)
-    rho = V.T @ (r / s)
-    e = V.T @ (Mt.T @ cone.y0 - cone.g * s)
+    violation φ(μ) = Σ ½λ_i z_i² + e_i z_i + κ is convex and falls monotonically in μ, so
+    Newton's method from a point left of the root climbs to it without overshooting (a bracket
+    guards the rest). The few numbers are iterated as plain floats: numpy's per-call cost would
+    dominate. None when no point meets the cone."""
+    unit = w is None
+    s = 1.0 if unit else 1.0 / np.sqrt(w)
+    Mt = cone.M if unit else cone.M * s
+    lam_a, V, info = dsyevd(Mt.T @ Mt)  # LAPACK directly: half numpy.linalg.eigh's overhead
+    if info != 0:
+        return None
+    Vt = V.T
+    rho_a = Vt @ (r if unit else r / s)
+    e_a = Vt @ (Mt.T @ cone.y0 - (cone.g if unit else cone.g * s))
     kappa = 0.5 * float(cone.y0 @ cone.y0) - cone.s0
-    c = e + lam * rho  # φ'(μ) = -Σ c_i² / (1 + μλ_i)³
+    lam = [max(x, 0.0) for x in lam_a.tolist()]
+    rho, e = rho_a.tolist(), e_a.tolist()
+    c = [ei + li * ri for ei, li, ri in zip(e, lam, rho, strict=True)]  # φ' = -Σ c²/(1+μλ)³
+    terms = list(zip(lam, rho, e, c, strict=True))
 
     def phi(mu: float) -> tuple[float, float]:
-        den = 1.0 + mu * lam
-        z = (rho - mu * e) / den
-        val = float(z @ (0.5 * lam * z + e)) + kappa
-        return val, -float(c @ (c / den**3))
+        val, der = kappa, 0.0
+        for li, ri, ei, ci in terms:
+            q = 1.0 / (1.0 + mu * li)
+            z = (ri - mu * ei) * q
+            val += z * (0.5 * li * z + ei)
+            der -= ci * ci * q * q * q
+        return val, der
 
     val, der = phi(0.0)
     if val <= 0.0:
         return r.copy(), 0.0
-    flat = lam <= 1e-14 * max(float(lam.max()), 1e-300)
-    if not (np.abs(e[flat]) > 0.0).any():  # φ(∞) = min of the violation: > 0, no point meets it
-        lowest = kappa - 0.5 * float(e[~flat] @ (e[~flat] / lam[~flat]))
-        if lowest > 0.0:
+    big = max(lam)
+    if not any(ei != 0.0 for li, _, ei, _ in terms if li <= 1e-14 * big):
+        lowest = kappa - 0.5 * sum(ei * ei / li for li, _, ei, _ in terms if li > 1e-14 * big)
+        if lowest > 0.0:  # φ(∞), the least violation any point reaches, is still positive
             return None
-    lo, hi = 0.0, math.inf
-    mu = mu0 if mu0 > 0.0 else 0.0
-    if mu > 0.0:
-        val, der = phi(mu)
-        if val > 0.0:
-            lo = mu
+    lo, hi, mu = 0.0, math.inf, 0.0
+    if mu0 > 0.0:
+        v0, d0 = phi(mu0)
+        if v0 > 0.0:
+            lo, mu, val, der = mu0, mu0, v0, d0
         else:
-            hi = mu
-    tol = 1e-13 * (1.0 + abs(kappa) + float(np.abs(e) @ np.abs(rho)))
-    for _ in range(60):
+            hi = mu0
+    tol = 1e-13 * (1.0 + abs(kappa) + sum(abs(ei * ri) for ei, ri in zip(e, rho, strict=True)))
+    for _ in range(100):
         if abs(val) <= tol or der >= 0.0 or mu > 1e150:
             break
         step = mu - val / der
@@ -125,10 +137,11 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray,
             hi = mu
         if math.isfinite(hi) and hi - lo <= 1e-15 * hi:
             break
-    if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):  # no root: the cone's set is empty
+    if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):
         return None
-    z = (rho - mu * e) / (1.0 + mu * lam)
-    return (V @ z) * s, mu
+    z = [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in terms]
+    u = V @ np.array(z)
+    return (u if unit else u * s), mu
 
 
 class ConeQP:
@@ -137,6 +150,8 @@ class ConeQP:
     def __init__(self, m: int, k: int, p: int) -> None:
         self.m, self.k, self.p = m, k, p
         self._mu = 0.0
+        self._w: np.ndarray | None = None
+        self._w_unit = False
         self._qp: ClarabelQP | None = None
         self._relaxed: ClarabelQP | None = None
 
@@ -152,7 +167,7 @@ class ConeQP:
         u0 = np.minimum(np.maximum(r, lo), hi)
         if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
             return u0, SHORTCUT
-        found = project(cone, r, w, self._mu)
+        found = project(cone, r, None if self._unit(w) else w, self._mu)
         if found is not None:
             u1, mu = found
             if ((u1 >= lo - 1e-12).all() and (u1 <= hi + 1e-12).all()
@@ -160,6 +175,11 @@ class ConeQP:
                 self._mu = mu
                 return np.minimum(np.maximum(u1, lo), hi), SHORTCUT
         return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
+
+    def _unit(self, w: np.ndarray) -> bool:
+        if self._w is not w:  # the filter's weight array: checked once
+            self._w, self._w_unit = w, bool((w == 1.0).all())
+        return self._w_unit
 
     @staticmethod
     def _holds(u, A, b, tol) -> bool:

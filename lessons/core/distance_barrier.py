@@ -51,11 +51,10 @@ class BrakingDistance:
                                            np.ndarray]:
         """(d, ḋ, unit normals n, distances ‖P - p_obs‖, relative velocities)."""
         r = P - p_o
-        dist = np.maximum(np.sqrt(np.einsum("ij,ij->i", r, r)), 1e-9)
+        dist = np.sqrt(np.einsum("ij,ij->i", r, r)) + 1e-12
         n = r / dist[:, None]
         v_rel = vel - v_o
-        ddot = np.einsum("ij,ij->i", n, v_rel)
-        return dist - (self.radii + margin), ddot, n, dist, v_rel
+        return dist - (self.radii + margin), np.einsum("ij,ij->i", n, v_rel), n, dist, v_rel
 
     def values(self, P: np.ndarray, vel: np.ndarray, p_o: np.ndarray, v_o: np.ndarray,
                margin: float = 0.0) -> DistanceTerms:
@@ -82,8 +81,7 @@ class BrakingDistance:
         k = np.where(closing, -ddot / self.a_max, 0.0)  # >= 0: pushing d̈ up raises ḣ
         A = k[:, None] * nJ
         lf = np.where(closing, ddot + k * c, ddot)
-        alpha = np.array([cond.allowance(float(x)) for x in h]) if cond.discrete \
-            else cond.alpha(h)
+        alpha = cond.allowance_many(h)
         stuck = ~closing & (lf + alpha < 0.0)  # no authority, outside, rising by itself
         return DistanceTerms(d, ddot, h, RowBlock(self.names, h, lf, A, alpha,
                                                   stuck if stuck.any() else None),
@@ -96,13 +94,13 @@ class BrakingDistance:
         exactly ḋ_{k+1} >= r: one row per point, whose input coefficient T nᵀJ does not vanish
         as ḋ -> 0 (the continuous row's -ḋ/a_max nᵀJ does)."""
         T, a = cond.period, self.a_max
-        floor = np.array([cond.floor(float(x)) for x in h])
-        room = d - floor
+        drop = T * cond.allowance_many(h)  # h - floor
+        room = d - h + drop  # d - floor
+        up = np.maximum(room, 0.0)
         # room >= 0: r <= 0 solves d + T r - r²/(2a) = floor; room < 0: r = -room/T > 0.
-        r = np.where(room >= 0, -2.0 * a * np.maximum(room, 0.0)
-                     / (a * T + np.sqrt(a * a * T * T + 2.0 * a * np.maximum(room, 0.0))),
-                     -room / T)
+        r = np.where(room >= 0, (-2.0 * a) * up / (a * T + np.sqrt((a * T) ** 2 + 2.0 * a * up)),
+                     room * (-1.0 / T))
         slope = T - np.minimum(r, 0.0) / a  # dh'/dḋ' at r, >= T
-        lg = slope[:, None] * nJ
-        lf = (floor - h) / T + slope * (ddot + T * c - r) / T
-        return DistanceTerms(d, ddot, h, RowBlock(self.names, h, lf, lg, (h - floor) / T))
+        lf = (slope * (ddot + T * c - r) - drop) / T
+        return DistanceTerms(d, ddot, h, RowBlock(self.names, h, lf, slope[:, None] * nJ,
+                                                  drop / T))

@@ -50,6 +50,8 @@ class ArmState:
     D_inv: np.ndarray | None = None
     U: np.ndarray | None = None
     d: np.ndarray | None = None
+    h: float | None = None  # the clearance and its gradient J_h, when the pass computed them
+    J_h: np.ndarray | None = None
     cache: dict = field(default_factory=dict)  # the barrier's values at this state, once
 
 
@@ -68,9 +70,11 @@ class EnergyBarrier:
         """(h_D, kinetic energy, h, J_h), computed once per state."""
         found = arm.cache.get("values")
         if found is None:
-            d = arm.p - self.clearance.center
-            h = float(d @ d) - self.clearance.radius**2
-            J_h = 2.0 * d @ arm.J
+            if arm.h is None or arm.J_h is None:
+                d = arm.p - self.clearance.center
+                h, J_h = float(d @ d) - self.clearance.radius**2, 2.0 * d @ arm.J
+            else:
+                h, J_h = arm.h, arm.J_h
             v = arm.v
             kinetic = 0.5 * float(v @ arm.D @ v)
             found = arm.cache["values"] = (-kinetic + self.gamma_e * h, kinetic, h, J_h)

@@ -255,8 +255,10 @@ class SafetyFilter:
         u_ref = np.asarray(u_ref, float).reshape(m)
         A = np.asarray(A, float).reshape(k, m)
         b = np.asarray(b, float).reshape(k)
-        data = u_ref.sum() + A.sum() + b.sum() + cone.s0 + cone.g.sum() + cone.y0.sum()
-        if not math.isfinite(float(data + cone.M.sum())):
+        data = float(u_ref.sum()) + cone.s0 + float(cone.M.sum()) + float(cone.y0 @ cone.g)
+        if k:
+            data += float(A.sum() + b.sum())
+        if not math.isfinite(data):
             u = np.clip(np.zeros(m), self.lo, self.hi)
             return FilterResult(u, INVALID, np.zeros(k), np.zeros(k), elapsed_us(t0))
         p = cone.M.shape[0]

@@ -141,12 +141,17 @@ def _model() -> tuple[pin.Model, list[int]]:
     return model, [_add_frame(model, c) for c in CONTROL_POINTS]
 
 
-_I1, _I2 = [1, 2, 0], [2, 0, 1]
+# Levi-Civita symbol: (a × b)_i = ε_ijk a_j b_k, and the skew matrix [p]× = Σ_k p_k ε_·k· as
+# one product (p (k, 3) @ SKEW (3, 9) -> (k, 3, 3)).
+EPS = np.zeros((3, 3, 3))
+EPS[0, 1, 2] = EPS[1, 2, 0] = EPS[2, 0, 1] = 1.0
+EPS[0, 2, 1] = EPS[2, 1, 0] = EPS[1, 0, 2] = -1.0
+SKEW = np.ascontiguousarray(-EPS.transpose(2, 0, 1).reshape(3, 9))  # [p]×_ij = -ε_ijk p_k
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b for (k, 3) arrays (np.cross spends ~30 µs moving axes on these)."""
-    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+    """Row-wise a × b for (k, 3) arrays in one call (np.cross spends ~30 µs moving axes)."""
+    return np.einsum("ijk,nj,nk->ni", EPS, a, b)
 
 
 class Cobot:
@@ -171,12 +176,9 @@ class Cobot:
         # The chain is serial and joint j's velocity index is j - 1: a point on joint j is
         # moved by the first j columns.
         self._col = np.array([f.parentJoint - 1 for f in frames])
-        self._offset = np.array([f.placement.translation for f in frames])
         nv = self.model.nv
         self._mask = (np.arange(nv)[None, :] <= self._col[:, None]).astype(float)[:, None, :]
-        joints = range(1, self.model.njoints)
-        self._rot = [self.data.oMi[j].rotation for j in joints]  # live views into data
-        self._xyz = [self.data.oMi[j].translation for j in joints]
+        self._frame_xyz = [self.data.oMf[f].translation for f in self._frame_ids]  # live views
         self._state: tuple[np.ndarray, np.ndarray] | None = None
         self._terms: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -190,8 +192,9 @@ class Cobot:
         """All control points: P (k,3), J (k,3,6), J̇q̇ (k,3), velocities (k,3).
 
         World-frame positions; J is the translational LOCAL_WORLD_ALIGNED Jacobian, J̇q̇ the
-        classical (not spatial) acceleration of each point at q̈ = 0, as eq. 16 needs. The
-        arrays are the cache's: copy before changing them.
+        classical (not spatial) acceleration of each point at q̈ = 0, as eq. 16 needs. Every
+        pass makes new arrays (a caller may keep them); the same (q, v) returns the same ones,
+        so do not change them in place.
         """
         self._update(q, v)
         assert self._terms is not None
@@ -212,19 +215,15 @@ class Cobot:
             return
         m, d = self.model, self.data
         pin.computeJointJacobiansTimeVariation(m, d, q, v)
-        col = self._col
-        R = np.array(self._rot)[col]
-        P = np.array(self._xyz)[col] + np.einsum("kij,kj->ki", R, self._offset)
+        pin.updateFramePlacements(m, d)
+        P = np.array(self._frame_xyz)
         Jw = d.J
-        Jv, Jo = Jw[:3], Jw[3:]
         # Prefix sums over the chain: every joint's spatial velocity (v_O, ω) and its rate.
-        S = np.cumsum(np.concatenate((Jw, d.dJ)) * v, axis=1)[:, col].T
-        vel_o, omega, acc_o, alpha = S[:, 0:3], S[:, 3:6], S[:, 6:9], S[:, 9:12]
-        # ω × P for every column and point: (k, 3, 6), component by component.
-        x, y, z = P[:, 0, None], P[:, 1, None], P[:, 2, None]
-        J = np.stack([Jv[0] + Jo[1] * z - Jo[2] * y, Jv[1] + Jo[2] * x - Jo[0] * z,
-                      Jv[2] + Jo[0] * y - Jo[1] * x], axis=1) * self._mask
-        vel = vel_o + _cross(omega, P)
+        S = np.cumsum(np.concatenate((Jw, d.dJ)) * v, axis=1)[:, self._col].T
+        omega, acc_o, alpha = S[:, 3:6], S[:, 6:9], S[:, 9:12]
+        # J_P = J_v - [P]× J_ω over the joints that carry the point.
+        J = (Jw[:3] - (P @ SKEW).reshape(-1, 3, 3) @ Jw[3:]) * self._mask
+        vel = np.einsum("kij,j->ki", J, v)
         drift = acc_o + _cross(alpha, P) + _cross(omega, vel)
         self._terms = (P, J, drift, vel)
         self._state = (q.copy(), v.copy())

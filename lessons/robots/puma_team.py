@@ -58,19 +58,26 @@ class PumaTeam:
         lower = np.tril_indices(nv, -1)
         self._lower = np.ravel_multi_index(lower, (nv, nv))
         self._upper = np.ravel_multi_index(lower[::-1], (nv, nv))
-        self.M = np.zeros((nv, nv))
+        self._M: np.ndarray | None = None
 
-    def update(self, Q: np.ndarray, V: np.ndarray) -> None:
-        """One pass at joint positions Q and velocities V (both (n, 6)); ``M`` is then the
-        whole symmetric mass matrix (Pinocchio fills only its upper triangle)."""
+    def update(self, q: np.ndarray, v: np.ndarray) -> None:
+        """One pass at joint positions q and velocities v, flat (6n,) or (n, 6)."""
         m, d = self.model, self.data
-        pin.computeAllTerms(m, d, Q.reshape(-1), V.reshape(-1))
+        pin.computeAllTerms(m, d, q.reshape(-1), v.reshape(-1))
         for f in self._wrists:
             pin.updateFramePlacement(m, d, f)
-        M = d.M.copy()
-        flat = M.reshape(-1)
-        flat[self._lower] = flat[self._upper]
-        self.M = M
+        self._M = None
+
+    @property
+    def M(self) -> np.ndarray:
+        """The whole symmetric mass matrix of the pass (Pinocchio fills only its upper
+        triangle), built on first use."""
+        if self._M is None:
+            M = self.data.M.copy()
+            flat = M.reshape(-1)
+            flat[self._lower] = flat[self._upper]
+            self._M = M
+        return self._M
 
     def wrists(self) -> np.ndarray:
         """(n, 3) wrist-centre positions."""
@@ -79,6 +86,8 @@ class PumaTeam:
     def jacobians(self) -> np.ndarray:
         """(n, 3, 6) translational wrist Jacobians, LOCAL_WORLD_ALIGNED: ṗ = J q̇."""
         m, d = self.model, self.data
+        if self.n == 1:
+            return pin.getFrameJacobian(m, d, self._wrists[0], _LWA)[None, :3]
         return np.array([pin.getFrameJacobian(m, d, f, _LWA)[:3, b]
                          for f, b in zip(self._wrists, self._blocks, strict=True)])
 
@@ -89,12 +98,12 @@ class PumaTeam:
         return self.M[b, b]
 
     def nonlinear(self) -> np.ndarray:
-        """(n, 6) C(q, q̇)q̇ + G(q) per arm."""
-        return self.data.nle.reshape(self.n, 6).copy()
+        """(n, 6) C(q, q̇)q̇ + G(q) per arm (a view into the pass's data)."""
+        return self.data.nle.reshape(self.n, 6)
 
     def gravity(self) -> np.ndarray:
-        """(n, 6) G(q) per arm."""
-        return self.data.g.reshape(self.n, 6).copy()
+        """(n, 6) G(q) per arm (a view into the pass's data)."""
+        return self.data.g.reshape(self.n, 6)
 
     def factor(self) -> None:
         """Factor the pass's M = U diag(D) Uᵀ in ``data`` (for ``accelerations``, D⁻¹, U, D)."""
