@@ -113,7 +113,7 @@ class Disk2D(Lesson):
     tolerance = Tolerance(
         "dist_min_mm", 1e-6, "mm", "h is convex and the motion over a step is a straight "
         "line, so the sampled condition cannot cross the disk: only round-off remains",
-        gap_mm=1e-6)
+        gap_mm=1e-6, columns=("gap_mm",))
 
     def columns(self) -> tuple[str, ...]:
         return ("t", "x", "y", "u_des_x", "u_des_y", "u_x", "u_y", "h", "dist", "gap_mm",

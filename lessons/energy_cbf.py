@@ -147,7 +147,8 @@ class EnergyCBF(Lesson):
                                                "condition": "discrete"}}
     tolerance = Tolerance(
         "gap_min_mm", GAP_TOL_MM, "mm", "the filter runs every 1 ms and linearises the arm over "
-        "that step; an overlap beyond this is a collision", gap_mm=GAP_TOL_MM)
+        "that step; an overlap beyond this is a collision", gap_mm=GAP_TOL_MM,
+        columns=("gap_mm",))
 
     def columns(self) -> tuple[str, ...]:
         return ("t", *(f"q{i}" for i in range(1, 7)), *(f"qdot{i}" for i in range(1, 7)),

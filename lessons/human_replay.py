@@ -175,7 +175,7 @@ class HumanReplay(Lesson):
     tolerance = Tolerance(
         "gap_min_mm", 1.0, "mm", "the box's true path is itself reconstructed from markers "
         "with 1 mm noise, so a smaller overlap of the safety radius cannot be told from none",
-        gap_mm=1.0)
+        gap_mm=1.0, columns=("gap_mm",))
 
     KP, KD = 60.0, 2.0 * math.sqrt(60.0)  # end-effector PD gains of u_des
     KP_POST, KD_POST = 10.0, 2.0 * math.sqrt(10.0)  # posture PD of the regulariser

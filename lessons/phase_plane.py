@@ -126,7 +126,7 @@ class PhasePlane(Lesson):
     tolerance = Tolerance(
         "h_min", 1e-9, "m or m/s", "the plant is integrated exactly (zero-order hold), so "
         "anything below round-off is the condition's own leak, not integration noise",
-        gap_mm=1e-6)
+        gap_mm=1e-6, columns=("h1", "h2", "h3", "h4"))
 
     def columns(self) -> tuple[str, ...]:
         return ("t", "p", "v", "u_des", "u", "h1", "h2", "h3", "h4", "gap_mm", "reason",

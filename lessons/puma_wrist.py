@@ -112,7 +112,7 @@ class PumaWrist(Lesson):
     tolerance = Tolerance(
         "gap_min_mm", 1e-3, "mm", "the wrist moves along a curve during a step (p(q) is not "
         "affine), so the sampled condition could dip by O(dt²); none seen below +0.0006 mm "
-        "up to γ = 200", gap_mm=1e-3)
+        "up to γ = 200", gap_mm=1e-3, columns=("gap_mm",))
 
     def columns(self) -> tuple[str, ...]:
         return ("t", *(f"q{i}" for i in JOINTS), *(f"u{i}" for i in JOINTS),

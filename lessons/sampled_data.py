@@ -115,7 +115,7 @@ class SampledData(Lesson):
                       "discrete condition": {"condition": "discrete"}}
     tolerance = Tolerance(
         "h_min", 1e-9, "m", "the plant is integrated exactly, so any dip below round-off "
-        "is the sampled condition's own", gap_mm=1e-6)
+        "is the sampled condition's own", gap_mm=1e-6, columns=("h",))
 
     def columns(self) -> tuple[str, ...]:
         return ("t", "p", "v", "u_des", "u_cmd", "u", "h", "gap_mm", "sample", "reason",

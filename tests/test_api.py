@@ -18,6 +18,7 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
+import lessons.core.filter_result as filter_result
 import lessons.core.safety_filter as safety_filter
 from app.api import Limits, create_app, start_api
 from app.cli import main
@@ -69,7 +70,9 @@ def table(text: str) -> tuple[list[str], list[dict[str, str]]]:
 @pytest.fixture
 def fixed_clock(monkeypatch):
     """QP times are wall-clock measurements; freeze them so two runs give identical bytes."""
-    monkeypatch.setattr(safety_filter, "time", types.SimpleNamespace(perf_counter=lambda: 0.0))
+    frozen = types.SimpleNamespace(perf_counter=lambda: 0.0)
+    monkeypatch.setattr(safety_filter, "time", frozen)
+    monkeypatch.setattr(filter_result, "time", frozen)  # elapsed_us lives here since the split
 
 
 # -- info ------------------------------------------------------------------------------------------

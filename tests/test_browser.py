@@ -268,7 +268,7 @@ def test_energy_cbf_ghosts_and_the_sweep_from_the_page(open_app, monkeypatch):
     _wait(lambda: not session.playback.seeker.active, what="the seek")
     with session.lock:
         session.playback.pause()
-    _show(page, "smallest h_min")
+    _show(page, f"smallest {EnergyCBF.sweep_metric}")
     if session.jobs.comparison is not None:  # Figure 8: h for several γ, beside the live run
         _show(page, "h for several")
     time.sleep(0.8)

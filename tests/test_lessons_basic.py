@@ -280,3 +280,23 @@ def test_comparison_carries_trail_and_signal():
     for r in runs:
         assert r.trail.shape[1] == 3 and len(r.t) == len(r.signal) == len(r.trail)
     assert runs[0].signal.min() > runs[1].signal.min()  # Figure 5 for two γ: smaller keeps more
+
+
+@pytest.mark.parametrize("lesson_id", list(REGISTRY))
+def test_every_lesson_states_its_tolerance_and_judges_with_it(lesson_id):
+    """The verdict a sweep, a summary, a guide and a test use is the lesson's own: its metric
+    is what the sweep plots, it is the smallest value of the columns a face marks, and every
+    run reports whether it held."""
+    cls = REGISTRY[lesson_id]
+    tol = cls.tolerance
+    assert tol is not None and tol.value >= 0 and tol.why and tol.columns
+    assert cls.sweep_metric == tol.metric
+    L = cls(duration=0.3)
+    L.run()
+    assert set(tol.columns) <= set(L.columns())
+    m = L.metrics()
+    lowest = min(float(L.history[c].min()) for c in tol.columns)
+    assert m[tol.metric] == pytest.approx(lowest)
+    assert m["within_tolerance"] == float(not tol.violated(m[tol.metric]))
+    assert tol.below(L.history).shape == (len(L.history),)
+    assert tol.describe().startswith(tol.metric)

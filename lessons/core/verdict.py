@@ -13,21 +13,32 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class Tolerance:
     """``metric`` below ``-value`` (in ``unit``) is a violation; ``gap_mm`` is the same bound
-    as a gap between surfaces (None where the barrier is not a distance)."""
+    as a gap between surfaces (None where the barrier is not a distance). ``columns`` are the
+    History columns, in the same unit, whose smallest value the metric is: a face draws the
+    line at ``-value`` on their plots and marks the steps below it (``below``)."""
 
     metric: str
     value: float
     unit: str
     why: str
     gap_mm: float | None = None
+    columns: tuple[str, ...] = ()
 
     def violated(self, x: float) -> bool:
         """True when x is below the tolerance (NaN, a run that did not report, is not)."""
         return not math.isnan(x) and x < -self.value
+
+    def below(self, history) -> np.ndarray:
+        """Per step: True where any of ``columns`` is below the tolerance."""
+        if not len(history) or not self.columns:
+            return np.zeros(len(history), bool)
+        return np.any([history[c] < -self.value for c in self.columns], axis=0)
 
     def judge(self, metrics: Mapping[str, float]) -> bool:
         """True when the run's ``metric`` stayed within the tolerance."""
