@@ -14,6 +14,12 @@ Workers run at a lower priority than the process that serves pages, exit when th
 dies, even by SIGKILL, and are replaced after
 ``MAX_TASKS_PER_WORKER`` jobs so that no worker's memory grows without bound. A worker that
 crashes breaks the pool; the next job starts a new one.
+
+Comparison runs and sweep points are shared (``app.cache``): a question some process already
+answered is answered from disk without a worker, questions asked again while in flight wait
+for the one job, and a worker computing one makes the other processes' workers wait for it.
+Only work done in a worker process is stored: it runs the installed code that the cache key
+names, while a job on this process's thread may run a class a test has patched.
 """
 
 from __future__ import annotations
@@ -26,12 +32,20 @@ import os
 import threading
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import (
+    Executor,
+    Future,
+    InvalidStateError,
+    ProcessPoolExecutor,
+    ThreadPoolExecutor,
+)
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from lessons.core.lesson import Comparison, Lesson
+
+from . import cache
 
 log = logging.getLogger(__name__)
 
@@ -65,16 +79,32 @@ def importable(lesson_cls: type) -> bool:
 
 
 # -- the jobs (module-level functions: they run in the workers) -----------------------------------
-def lesson_metrics(ref: LessonRef, values: Mapping[str, Any]) -> dict[str, float]:
-    """One whole headless run and its summary metrics (one point of a sweep)."""
+def _shared(kind: str, ref: LessonRef, values: Mapping[str, Any], compute: Callable[[], T]
+            ) -> T:
+    if multiprocessing.parent_process() is None:  # on a thread of the serving process
+        return compute()
+    return cache.compute_once(kind, ref.load(), values, compute)
+
+
+def _metrics(ref: LessonRef, values: Mapping[str, Any]) -> dict[str, float]:
     lesson = ref.load()(**values)
     lesson.run()
     return lesson.metrics()
 
 
+def lesson_metrics(ref: LessonRef, values: Mapping[str, Any]) -> dict[str, float]:
+    """One whole headless run and its summary metrics (one point of a sweep)."""
+    return _shared("metrics", ref, values, lambda: _metrics(ref, values))
+
+
 def lesson_comparison(ref: LessonRef, values: Mapping[str, Any]) -> list[Comparison]:
     """Whole runs over the lesson's ``compare_values`` (trails and signals for the UI)."""
-    return ref.load()(**values).comparison()
+    return _shared("comparison", ref, values, lambda: ref.load()(**values).comparison())
+
+
+#: Jobs whose answers ``app.cache`` keeps, by the kind of answer.
+CACHED: dict[Callable[..., Any], str] = {lesson_metrics: "metrics",
+                                         lesson_comparison: "comparison"}
 
 
 WORKER_NICENESS = 5  # background work yields the CPU to the event loops that serve pages
@@ -106,6 +136,8 @@ class JobRunner:
         self._thread: ThreadPoolExecutor | None = None
         self._lock = threading.Lock()
         self.processes = processes
+        self._flying: dict[str, _InFlight] = {}
+        self._flight_lock = threading.Lock()
 
     def _executor(self, in_process: bool) -> Executor:
         with self._lock:
@@ -126,7 +158,40 @@ class JobRunner:
     def submit(self, fn: Callable[..., T], *args: Any, in_process: bool = False) -> Future[T]:
         """Run ``fn(*args)`` in a worker (``in_process``: on this process's job thread).
         A pool broken by a crashed worker is replaced; processes that cannot start at all
-        (a sandbox) make every later job run on the thread."""
+        (a sandbox) make every later job run on the thread. A job in ``CACHED`` asked of a
+        worker is answered from the shared cache when it can be (see the module docstring)."""
+        kind = CACHED.get(fn)
+        if kind is not None and self.processes and not in_process:
+            ref, values = args
+            key, hit = cache.lookup(kind, ref.load(), values)
+            if hit is not None:
+                done: Future[T] = Future()
+                done.set_result(hit)
+                return done
+            if key is not None:
+                return self._join(key, fn, args)
+        return self._submit(fn, args, in_process)
+
+    def _join(self, key: str, fn: Callable[..., T], args: tuple[Any, ...]) -> Future[T]:
+        """A future of the one job computing ``key``, started unless one is in flight."""
+        with self._flight_lock:
+            flight = self._flying.get(key)
+            started = flight is None or flight.job.cancelled()
+            if started:
+                flight = self._flying[key] = _InFlight(self._submit(fn, args, False))
+            assert flight is not None
+            mine = flight.follow()
+        if started:
+            flight.job.add_done_callback(lambda _f: self._landed(key, flight))
+        return mine
+
+    def _landed(self, key: str, flight: _InFlight) -> None:
+        with self._flight_lock:
+            if self._flying.get(key) is flight:
+                del self._flying[key]
+
+    def _submit(self, fn: Callable[..., T], args: tuple[Any, ...], in_process: bool
+                ) -> Future[T]:
         try:
             return self._executor(in_process).submit(fn, *args)
         except BrokenProcessPool:
@@ -159,6 +224,47 @@ class JobRunner:
             thread.shutdown(wait=False, cancel_futures=True)
         for child in multiprocessing.active_children():
             child.terminate()
+
+
+class _InFlight:
+    """One job and the futures of everyone waiting for it. Each caller gets a future of its
+    own, so one tab cancelling its wait (a newer slider value) cancels nobody else's; the job
+    itself is cancelled only when every caller has given up before it started."""
+
+    def __init__(self, job: Future) -> None:
+        self.job = job
+        self.followers: list[Future] = []
+        self._lock = threading.Lock()
+        job.add_done_callback(self._deliver)
+
+    def follow(self) -> Future:
+        mine: Future = Future()
+        with self._lock:
+            self.followers.append(mine)
+        mine.add_done_callback(self._gave_up)
+        if self.job.done():
+            self._deliver(self.job)
+        return mine
+
+    def _gave_up(self, mine: Future) -> None:
+        if not mine.cancelled():
+            return
+        with self._lock:
+            everyone = all(f.cancelled() for f in self.followers)
+        if everyone:
+            self.job.cancel()  # only stops a job that has not started
+
+    def _deliver(self, job: Future) -> None:
+        with self._lock:
+            waiting = [f for f in self.followers if not f.done()]
+        for f in waiting:
+            with contextlib.suppress(InvalidStateError):
+                if job.cancelled():
+                    f.cancel()
+                elif job.exception() is not None:
+                    f.set_exception(job.exception())
+                else:
+                    f.set_result(job.result())
 
 
 _runner: JobRunner | None = None
