@@ -33,6 +33,12 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--allowed-origin", action="append", default=[], metavar="URL",
                    help="also accept browser pages from this origin, e.g. the address of a "
                         "proxy in front (https://lab.example.org); repeatable")
+    s.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="serve a class: N UI processes behind nginx on --port, the API at "
+                        "/api/ of the same port (default 1: one process, no nginx)")
+    s.add_argument("--no-nginx", action="store_true",
+                   help="with --workers: the UI processes listen on --port, --port+1, ... "
+                        "themselves, for an nginx on another machine (deploy/)")
     s = sub.add_parser("lessons", help="list lessons and their parameters")
     s.add_argument("--json", action="store_true", help="machine-readable output")
     s = sub.add_parser("run", help="run a lesson headless; CSV to stdout by default")
@@ -60,6 +66,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = args.command or "serve"
     try:
         if command == "serve":
+            if getattr(args, "workers", 1) != 1 or getattr(args, "no_nginx", False):
+                return _serve_class(args)
             return _serve(getattr(args, "host", "127.0.0.1"), getattr(args, "port", 8080),
                           getattr(args, "api_port", 8000), getattr(args, "allowed_origin", []))
         if command == "lessons":
@@ -99,6 +107,19 @@ def _serve(host: str, port: int, api_port: int, allowed: Sequence[str] = ()) -> 
     finally:
         api.stop()
     return 0
+
+
+def _serve_class(args: argparse.Namespace) -> int:
+    """Several processes behind one port (``app.hosting``); origins are checked up front."""
+    from .hosting.supervisor import ClassConfig, serve_class
+
+    if args.workers < 1:
+        raise ParamError("--workers", "needs at least 1")
+    OriginPolicy.for_ports(args.host, [args.port], args.allowed_origin)  # raises OriginError
+    return serve_class(ClassConfig(host=args.host, port=args.port, workers=args.workers,
+                                   api_port=args.api_port,
+                                   allowed_origins=tuple(args.allowed_origin),
+                                   nginx=not args.no_nginx))
 
 
 def _link_host(host: str) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,7 +36,10 @@ class Gui:
 
 
 class ViserTab:
-    """One tab. ``await tab.open()``, then read ``tab.gui`` and drive it with ``set``."""
+    """One tab. ``await tab.open()``, then read ``tab.gui`` and drive it with ``set``.
+    ``on_change(gui)`` (optional) sees every GUI element the server adds or updates, when it
+    arrives (a load bench times the clock text this way); ``closed`` is set when the server
+    ends the connection, after which a browser would reconnect with a new tab."""
 
     def __init__(self, url: str, origin: str | None = None, width: int = 1280,
                  height: int = 800) -> None:
@@ -51,6 +55,8 @@ class ViserTab:
         self._reader: asyncio.Task | None = None
         self._zstd = zstandard.ZstdDecompressor()
         self._bridge_n = 0
+        self.on_change: Callable[[Gui], None] | None = None
+        self.closed = asyncio.Event()
 
     async def open(self, camera: bool = True) -> None:
         headers = {"Origin": self.origin} if self.origin else None
@@ -80,15 +86,20 @@ class ViserTab:
 
     # -- reading -------------------------------------------------------------------------------
     async def _read(self) -> None:
-        async for frame in self._ws:
-            if isinstance(frame, str):
-                continue
-            self.received_bytes += len(frame)
-            self.frames += 1
-            size = int.from_bytes(frame[8:16], "little")
-            inner = msgspec.msgpack.decode(self._zstd.decompress(frame[16:16 + size]))
-            for message in inner.get("messages", ()):
-                self._apply(message)
+        try:
+            async for frame in self._ws:
+                if isinstance(frame, str):
+                    continue
+                self.received_bytes += len(frame)
+                self.frames += 1
+                size = int.from_bytes(frame[8:16], "little")
+                inner = msgspec.msgpack.decode(self._zstd.decompress(frame[16:16 + size]))
+                for message in inner.get("messages", ()):
+                    self._apply(message)
+        except websockets.ConnectionClosed:
+            pass
+        finally:
+            self.closed.set()
 
     def _apply(self, m: dict[str, Any]) -> None:
         kind = m.get("type", "")
@@ -102,13 +113,17 @@ class ViserTab:
                     g.value = value
                 if key == "content":
                     g.content = value
+            if self.on_change is not None:
+                self.on_change(g)
         elif kind == "NotificationShowMessage":
             self.notifications.append(m.get("props") or m)
         elif "uuid" in m and "props" in m and kind.startswith("Gui"):
             props = m["props"] or {}
-            self.gui[m["uuid"]] = Gui(m["uuid"], kind, props.get("label"),
-                                      m.get("value", props.get("value")),
-                                      props.get("content"), dict(props))
+            g = self.gui[m["uuid"]] = Gui(m["uuid"], kind, props.get("label"),
+                                          m.get("value", props.get("value")),
+                                          props.get("content"), dict(props))
+            if self.on_change is not None:
+                self.on_change(g)
 
     # -- finding and driving inputs -------------------------------------------------------------
     def find(self, label: str, kind: str | None = None) -> Gui | None:

@@ -1,0 +1,401 @@
+"""``cbf-lab serve --workers N``: N UI worker processes and the REST API behind one port.
+
+The supervisor is the process the teacher started. It holds no port itself:
+
+1. it starts the API and N UI workers (``app.hosting.worker``), each on a private loopback
+   port, and waits until each answers its health probe;
+2. it starts nginx on the public ``--port`` (``app.hosting.proxy``), which spreads tabs over
+   the workers and sends ``/api/`` to the API;
+3. it watches: a child that exits is started again (a UI worker from a spare that has already
+   imported everything, so it serves again within a second; meanwhile nginx sends new tabs to
+   the live workers and the dead worker's tabs reconnect to them); a UI worker that stops
+   answering its probe for ``HUNG_AFTER_S`` is killed and replaced; a child that keeps dying
+   young is restarted with growing pauses instead of in a tight loop;
+4. on Ctrl-C, SIGTERM or SIGHUP it stops nginx first (the public port is free at once), then
+   every child, and kills whatever is left of the process tree, so no process or port stays.
+
+With ``nginx=False`` (``--no-nginx``: a worker host behind an nginx on another machine, see
+``deploy/``) the UI workers listen on ``--host`` at ``--port``, ``--port``+1, ... and the API on
+``--api-port``, and nothing else changes.
+
+The supervisor starts no threads: children are started from its main thread, which is what
+``PR_SET_PDEATHSIG`` in the children watches.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from . import procs
+from .nginx_conf import Site, address
+from .proxy import Nginx, NginxError
+from .worker import ENV_SUPERVISOR, EXIT_PORT_TAKEN
+
+log = logging.getLogger(__name__)
+
+START_TIMEOUT_S = 90.0  # a fresh worker imports numpy, pinocchio and viser: seconds on 2 vCPU
+POLL_S = 0.1
+PROBE_EVERY_S = 5.0
+HUNG_AFTER_S = 60.0
+YOUNG_S = 10.0  # a child that dies younger than this counts towards a back-off
+MAX_BACKOFF_S = 30.0
+STOP_GRACE_S = 6.0
+SPARE_AFTER_S = 3.0  # a new spare starts once every worker has served this long
+PR_SET_CHILD_SUBREAPER = 36
+LOOPBACK = "127.0.0.1"
+
+
+@dataclass(frozen=True)
+class ClassConfig:
+    """What the teacher asked for (``cbf-lab serve`` options)."""
+
+    host: str = "127.0.0.1"
+    port: int = 8080
+    workers: int = 2
+    api_port: int = 8000  # used with nginx=False; behind nginx the API is private
+    allowed_origins: tuple[str, ...] = ()
+    nginx: bool = True
+    nginx_binary: str | None = None
+
+    @property
+    def link_host(self) -> str:
+        return LOOPBACK if self.host in ("", "0.0.0.0", "::") else self.host
+
+    @property
+    def public_url(self) -> str:
+        return f"http://{address(self.link_host, self.port)}"
+
+
+@dataclass
+class Child:
+    """One supervised process and what it serves."""
+
+    name: str
+    role: str  # "ui" or "api"
+    host: str
+    port: int
+    proc: subprocess.Popen | None = None
+    started: float = 0.0
+    young_deaths: int = 0
+    not_before: float = 0.0  # back-off: not restarted before this time
+    last_ok: float = 0.0
+    restarts: int = 0
+
+    @property
+    def pid(self) -> int | None:
+        return self.proc.pid if self.proc is not None else None
+
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def health_path(self) -> str:
+        return "/cbf-lab/health" if self.role == "ui" else "/api/health"
+
+
+class Stop(Exception):
+    """Raised in the main thread by a stop signal."""
+
+
+@dataclass
+class Supervisor:
+    config: ClassConfig
+    env: dict[str, str] = field(default_factory=lambda: dict(os.environ))
+    children: list[Child] = field(default_factory=list)
+    nginx: Nginx | None = None
+    spare: subprocess.Popen | None = None
+    _stopping: bool = False
+    _nginx_not_before: float = 0.0
+    _subreaper: bool = False
+
+    # -- the commands each child runs ---------------------------------------------------------
+    def _common(self) -> list[str]:
+        c = self.config
+        out = []
+        if c.nginx:
+            out += ["--public-host", c.host, "--public-port", str(c.port)]
+        for o in c.allowed_origins:
+            out += ["--allowed-origin", o]
+        return out
+
+    def _api_url(self) -> str:
+        c = self.config
+        if c.nginx:
+            return c.public_url
+        return f"http://{address(c.link_host, c.api_port)}"
+
+    def _ui_argv(self, host: str, port: str) -> list[str]:
+        jobs_each = max(1, (os.cpu_count() or 1) // self.config.workers)
+        return [sys.executable, "-m", "app.hosting.worker", "ui", "--host", host,
+                "--port", port, "--api-url", self._api_url(), "--jobs", str(jobs_each),
+                *self._common()]
+
+    def _argv(self, child: Child) -> list[str]:
+        if child.role == "ui":
+            return self._ui_argv(child.host, str(child.port))
+        return [sys.executable, "-m", "app.hosting.worker", "api", "--host", child.host,
+                "--port", str(child.port), *self._common()]
+
+    def _popen(self, argv: list[str], stdin: Any = subprocess.DEVNULL) -> subprocess.Popen:
+        """A child in its own session: a Ctrl-C in the terminal reaches the supervisor alone,
+        which then stops the children in order instead of racing them. Their stdout (viser's
+        banner naming a private port) is dropped; their logs go to stderr."""
+        return subprocess.Popen(argv, env={**self.env, ENV_SUPERVISOR: str(os.getpid())},
+                                stdin=stdin, stdout=subprocess.DEVNULL,
+                                start_new_session=True)
+
+    # -- starting -----------------------------------------------------------------------------
+    def plan(self) -> None:
+        """Choose every child's address (private loopback ports behind nginx)."""
+        c = self.config
+        if c.workers < 1:
+            raise ValueError("--workers must be at least 1")
+        if c.nginx:
+            procs.check_bindable(c.host, c.port)
+            self.children = [Child(f"ui-{i + 1}", "ui", LOOPBACK, procs.free_port(LOOPBACK))
+                             for i in range(c.workers)]
+            self.children.append(Child("api", "api", LOOPBACK, procs.free_port(LOOPBACK)))
+        else:
+            self.children = [Child(f"ui-{i + 1}", "ui", c.host, c.port + i)
+                             for i in range(c.workers)]
+            self.children.append(Child("api", "api", c.host, c.api_port))
+            for child in self.children:
+                procs.check_bindable(child.host, child.port)
+
+    def site(self) -> Site:
+        c = self.config
+        return Site(listen=address(c.host, c.port),
+                    ui=tuple(address(ch.host, ch.port) for ch in self.children
+                             if ch.role == "ui"),
+                    api=tuple(address(ch.host, ch.port) for ch in self.children
+                              if ch.role == "api"))
+
+    def _start(self, child: Child, now: float) -> None:
+        child.proc = self._popen(self._argv(child))
+        child.started = child.last_ok = now
+
+    def _start_spare(self) -> None:
+        if self.spare is None or self.spare.poll() is not None:
+            self.spare = self._popen(self._ui_argv(LOOPBACK if self.config.nginx
+                                                   else self.config.host, "-"),
+                                     stdin=subprocess.PIPE)
+
+    def _use_spare(self, child: Child, now: float) -> bool:
+        """Hand the spare ``child``'s port; False when no spare is ready."""
+        spare, self.spare = self.spare, None
+        if spare is None or spare.poll() is not None or spare.stdin is None:
+            return False
+        try:
+            spare.stdin.write(f"{child.port}\n".encode())
+            spare.stdin.close()
+        except OSError:
+            spare.kill()
+            return False
+        child.proc = spare
+        child.started = child.last_ok = now
+        return True
+
+    def start(self) -> None:
+        """Everything up and answering, nginx last; raises on failure (``stop`` cleans up)."""
+        self.plan()
+        if self.config.nginx:
+            self.nginx = Nginx(self.site(), self.config.nginx_binary, env=self.env)
+        with contextlib.suppress(OSError, AttributeError):  # orphans of children come here
+            self._subreaper = ctypes.CDLL(None).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+        now = time.monotonic()
+        for child in self.children:
+            self._start(child, now)
+        self._wait_ready(self.children)
+        self._start_spare()
+        if self.nginx is not None:
+            self.nginx.start()
+            self._wait_nginx()
+
+    def _wait_ready(self, children: Sequence[Child]) -> None:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        waiting = list(children)
+        while waiting:
+            for child in list(waiting):
+                if not child.running():
+                    code = child.proc.returncode if child.proc else None
+                    raise RuntimeError(f"{child.name} exited with status {code} while starting")
+                if procs.answers(child.host, child.port, child.health_path(), timeout=1.0):
+                    waiting.remove(child)
+            if waiting and time.monotonic() > deadline:
+                names = ", ".join(ch.name for ch in waiting)
+                raise RuntimeError(f"{names} did not answer within {START_TIMEOUT_S:.0f} s")
+            if waiting:
+                time.sleep(0.2)
+
+    def _wait_nginx(self) -> None:
+        assert self.nginx is not None
+        c = self.config
+        deadline = time.monotonic() + 10.0
+        while not procs.answers(c.link_host, c.port, timeout=1.0):
+            if not self.nginx.alive() or time.monotonic() > deadline:
+                raise NginxError(f"nginx did not start on {c.host}:{c.port}: "
+                                 f"{self.nginx.log_tail()}")
+            time.sleep(0.1)
+
+    # -- watching -----------------------------------------------------------------------------
+    def watch_once(self, now: float, probe: bool) -> None:
+        """One round: restart what died, replace what hangs, keep a spare and nginx."""
+        for child in self.children:
+            if child.running():
+                if probe and child.role == "ui":
+                    self._probe(child, now)
+                continue
+            if child.proc is not None:
+                self._died(child, now)
+            if now >= child.not_before:
+                self._restart(child, now)
+        if self.nginx is not None and not self.nginx.alive() and now >= self._nginx_not_before:
+            log.warning("nginx exited (%s); starting it again", self.nginx.log_tail(2))
+            try:
+                self.nginx.start()
+            except NginxError as err:
+                log.error("%s; next try in %.0f s", err, MAX_BACKOFF_S)
+                self._nginx_not_before = now + MAX_BACKOFF_S
+        if all(ch.running() and now - ch.started > SPARE_AFTER_S for ch in self.children):
+            self._start_spare()  # not while a replacement is still warming up
+
+    def _probe(self, child: Child, now: float) -> None:
+        if procs.answers(child.host, child.port, child.health_path(), timeout=0.5):
+            child.last_ok = now
+        elif now - child.last_ok > HUNG_AFTER_S:
+            log.warning("%s has not answered for %.0f s; replacing it", child.name,
+                        now - child.last_ok)
+            assert child.proc is not None
+            child.proc.kill()
+            child.proc.wait()
+
+    def _died(self, child: Child, now: float) -> None:
+        assert child.proc is not None
+        code = child.proc.returncode
+        log.warning("%s (pid %d) exited with status %s; restarting", child.name,
+                    child.proc.pid, code)
+        if code == EXIT_PORT_TAKEN and self.config.nginx:
+            child.port = procs.free_port(LOOPBACK)
+            if self.nginx is not None:
+                self.nginx.reconfigure(self.site())
+        young = now - child.started < YOUNG_S
+        child.young_deaths = child.young_deaths + 1 if young else 0
+        if child.young_deaths >= 3:
+            pause = min(MAX_BACKOFF_S, 2.0 ** (child.young_deaths - 2))
+            log.warning("%s keeps exiting; next try in %.0f s", child.name, pause)
+            child.not_before = now + pause
+        child.proc = None
+
+    def _restart(self, child: Child, now: float) -> None:
+        child.restarts += 1
+        if not (child.role == "ui" and self._use_spare(child, now)):
+            self._start(child, now)
+
+    def run(self) -> None:
+        """Watch until a stop signal."""
+        last_probe = time.monotonic()
+        while not self._stopping:
+            now = time.monotonic()
+            probe = now - last_probe >= PROBE_EVERY_S
+            if probe:
+                last_probe = now
+            try:
+                self.watch_once(now, probe)
+                time.sleep(POLL_S)
+            except Stop:
+                break
+
+    # -- stopping -----------------------------------------------------------------------------
+    def install_signals(self) -> None:
+        def stop(signum: int, frame: Any) -> None:
+            if not self._stopping:
+                self._stopping = True
+                raise Stop
+
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, stop)
+
+    def stop(self) -> None:
+        """nginx first, then every child; whatever is left of the tree is killed."""
+        self._stopping = True
+        with contextlib.suppress(Stop):
+            tree = self._tree()
+            if self.nginx is not None:
+                self.nginx.stop()
+            running = [ch.proc for ch in self.children if ch.running()]
+            if self.spare is not None and self.spare.poll() is None:
+                running.append(self.spare)
+            for p in running:
+                with contextlib.suppress(ProcessLookupError):
+                    p.terminate()
+            deadline = time.monotonic() + STOP_GRACE_S
+            for p in running:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.wait(max(0.0, deadline - time.monotonic()))
+            tree = sorted(set(tree) | set(self._tree()))
+            procs.kill_all(p for p in tree if procs.alive(p))
+            procs.wait_gone(tree, 3.0)
+            for p in running:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.wait(1.0)
+            if self._subreaper:
+                self._reap()
+            if self.nginx is not None:
+                self.nginx.remove()
+
+    def _tree(self) -> list[int]:
+        """Every process this supervisor is responsible for: as the subreaper of its
+        children, everything below it; otherwise (not Linux) its children's subtrees."""
+        if self._subreaper:
+            return procs.descendants(os.getpid())
+        tops = [ch.proc for ch in self.children if ch.proc is not None]
+        tops += [p for p in (self.spare, self.nginx.proc if self.nginx else None) if p]
+        return [pid for p in tops for pid in (p.pid, *procs.descendants(p.pid))]
+
+    @staticmethod
+    def _reap() -> None:
+        """Collect adopted orphans (this process is their subreaper)."""
+        with contextlib.suppress(ChildProcessError):
+            while os.waitpid(-1, os.WNOHANG)[0] > 0:
+                pass
+
+
+def serve_class(config: ClassConfig) -> int:
+    """Run a class until Ctrl-C; the CLI's ``serve --workers N``. Returns an exit status."""
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    sup = Supervisor(config)
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM,
+                                                      signal.SIGHUP)}
+    sup.install_signals()
+    try:
+        try:
+            sup.start()
+        except Stop:
+            return 0
+        except (RuntimeError, OSError, ValueError) as err:  # NginxError is a RuntimeError
+            print(f"cbf-lab: {err}", file=sys.stderr)
+            return 2
+        c = config
+        where = (f"http://{address(c.host, c.port)}" if c.nginx else
+                 ", ".join(f"http://{address(ch.host, ch.port)}" for ch in sup.children
+                           if ch.role == "ui"))
+        api = f"{c.public_url}/api/ (docs {c.public_url}/docs)" if c.nginx else \
+            f"{sup._api_url()}/docs"
+        print(f"CBF Lab: {c.workers} workers at {where}  API: {api}  (Ctrl-C to stop)",
+              flush=True)
+        sup.run()
+        print("\nstopping CBF Lab", flush=True)
+        return 0
+    finally:
+        sup.stop()
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
