@@ -88,6 +88,7 @@ class Pupil:
     bytes_before: int = 0  # received by earlier connections
     tab: ViserTab | None = None
     errors: list[str] = field(default_factory=list)
+    driven: set[int] = field(default_factory=set)  # connections whose lesson is set up
 
     @property
     def received(self) -> int:
@@ -103,8 +104,8 @@ class Pupil:
         conn = len(self.connected) - 1
         s = Sample(now, float(m.group(1)), float(m.group(2)), m.group(3), conn)
         self.samples.append(s)
-        if (conn not in self.started and s.state == "running" and s.t > 0
-                and abs(s.duration - self.duration) < 0.01):
+        if (conn in self.driven and conn not in self.started and s.state == "running"
+                and s.t > 0 and abs(s.duration - self.duration) < 0.01):
             self.started[conn] = now
 
     async def run(self, stop: asyncio.Event, reconnect: bool = True) -> None:
@@ -121,6 +122,7 @@ class Pupil:
             self.connected.append(time.monotonic())
             try:
                 await asyncio.wait_for(self.drive(tab), DRIVE_TIMEOUT_S)
+                self.driven.add(len(self.connected) - 1)
             except (TimeoutError, KeyError) as err:
                 self.errors.append(f"drive: {type(err).__name__}: {err}")
             except Exception as err:  # the connection dropped while driving
@@ -136,23 +138,22 @@ class Pupil:
     async def drive(self, tab: ViserTab) -> None:
         """What a browser and its user do: boot through the page script's bridge when the
         page has one, else choose the lesson and type the values into their controls."""
-        await _until(lambda: tab.find("Lesson") is not None or tab.find("cbf-bridge"),
-                     tab, "the Lesson dropdown")
+        conn = len(self.connected) - 1
+        # the first clock is drawn once the first lesson is built, controls and all
+        await _until(lambda: any(s.connection == conn for s in self.samples) or
+                     tab.find("cbf-bridge"), tab, "the first lesson")
         if tab.find("cbf-bridge") is not None:
             await self._boot(tab)
             return
         before = set(tab.gui)
-        if tab.find("Lesson").value != self.title:
+        switched = tab.find("Lesson").value != self.title
+        if switched:
             await tab.set("Lesson", self.title)
-            # the new lesson's controls are new elements: wait for them, not the old ones
-            probe = next(iter(self.labels.values()), None)
-            if probe is not None:
-                await _until(lambda: _fresh(tab, probe, before), tab, f"control {probe!r}")
         for name, value in self.values.items():
             label = self.labels[name]
-            await _until(lambda lb=label: _fresh(tab, lb, before)
-                         if tab.find("Lesson").value != self.title else tab.find(lb), tab,
-                         f"control {label!r}")
+            # after a switch the lesson's controls are new elements: not the old ones
+            await _until(lambda lb=label: _fresh(tab, lb, before) if switched else
+                         tab.find(lb) is not None, tab, f"control {label!r}")
             await tab.set(label, value)
 
     async def _boot(self, tab: ViserTab) -> None:

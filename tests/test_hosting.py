@@ -175,6 +175,47 @@ def test_tabs_spread_over_both_workers_and_outlive_a_killed_one(a_class):
     asyncio.run(scenario())
 
 
+@pytest.mark.browser
+def test_a_page_whose_worker_dies_comes_back_on_a_live_one(a_class):
+    """The real viser client in Chromium: its worker killed, it reconnects to the same URL,
+    nginx hands it to a live worker, and the page shows the lesson it showed and runs."""
+    from tests.test_browser import CHROMIUM_ARGS, _chromium
+
+    exe = _chromium()
+    sync_api = pytest.importorskip("playwright.sync_api")
+    c = a_class
+    clock = "() => document.querySelector('.cbf-t')?.textContent ?? ''"
+    title = "() => document.querySelector('h3.cbf-title')?.textContent ?? ''"
+
+    def sim_time(page) -> float:
+        text = page.evaluate(clock)
+        return float(text.split()[2]) if text.startswith("t = ") else -1.0
+
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.goto(f"{c.origin}/?lesson=disk-2d")
+            _wait_for(lambda: sim_time(page) > 0.2, 60, "the page to run")
+            shown = page.evaluate(title)
+            busy = [(pid, port) for pid, port in c.workers().items()
+                    if procs.established(pid, port) > 0]
+            assert len(busy) == 1, busy  # the page's one websocket
+            os.kill(busy[0][0], signal.SIGKILL)
+            _wait_for(lambda: sim_time(page) < 0.2, 30, "the page to reconnect")
+            _wait_for(lambda: sim_time(page) > 0.5, 60, "the page to run again")
+            assert shown and page.evaluate(title) == shown
+        finally:
+            browser.close()
+
+
+def _wait_for(cond, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.1)
+
+
 async def _handshake(url: str, origin: str | None) -> int:
     headers = {"Origin": origin} if origin else None
     try:

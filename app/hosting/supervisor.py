@@ -50,7 +50,9 @@ HUNG_AFTER_S = 60.0
 YOUNG_S = 10.0  # a child that dies younger than this counts towards a back-off
 MAX_BACKOFF_S = 30.0
 STOP_GRACE_S = 6.0
-SPARE_AFTER_S = 3.0  # a new spare starts once every worker has served this long
+# A new spare starts once every worker has served this long: not during the burst of work
+# right after a restart (the dropped tabs' sessions being rebuilt), which it would slow.
+SPARE_AFTER_S = 20.0
 PR_SET_CHILD_SUBREAPER = 36
 LOOPBACK = "127.0.0.1"
 

@@ -91,22 +91,24 @@ def run_ui(args: argparse.Namespace) -> int:
     from ..ui.server import build_server
 
     origins = _origins(args)
+    if args.jobs:
+        jobs.configure(args.jobs)
+    jobs.runner().submit(os.getpid)  # start the job pool now, not when the first tab asks
     port_text = args.port
-    if port_text == "-":  # a spare: everything is imported; wait for the port to serve
+    if port_text == "-":  # a spare: all imported, its pool started; wait for the port
         line = sys.stdin.readline().strip()
         if not line.isdigit():
+            jobs.shutdown()
             return 0  # the supervisor stopped before needing this spare
         port_text = line
     port = int(port_text)
     _logging(f"ui:{port}")
-    if args.jobs:
-        jobs.configure(args.jobs)
     server = build_server(args.host, port, api_url=args.api_url, origins=origins)
     if server.get_port() != port:
         log.error("port %d is taken (viser moved to %d); exiting", port, server.get_port())
         server.stop()
+        jobs.shutdown()
         return EXIT_PORT_TAKEN
-    jobs.runner().submit(os.getpid)  # start the job pool now, not when the first tab asks
     try:
         _until_stopped()
     finally:
