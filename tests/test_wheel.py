@@ -30,13 +30,14 @@ pytestmark = pytest.mark.wheel
 def installed(tmp_path_factory) -> Path:
     """The ``bin`` folder of a fresh venv with only the built wheel (and its dependencies)."""
     work = tmp_path_factory.mktemp("wheel")
+    env = _env(work)  # with the checkout on PYTHONPATH, pip would find it "already installed"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", str(ROOT), "-w",
-                    str(work)], check=True, capture_output=True, timeout=300)
+                    str(work)], check=True, capture_output=True, timeout=300, env=env)
     wheel = next(work.glob("cbf_lab-*.whl"))
     venv = work / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120, env=env)
     subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)],
-                   check=True, capture_output=True, timeout=900)
+                   check=True, capture_output=True, timeout=900, env=env)
     return venv / "bin"
 
 
@@ -45,11 +46,12 @@ def _env(tmp: Path) -> dict[str, str]:
     return {**env, "CBF_LAB_CACHE": str(tmp / "cache")}
 
 
-def test_the_wheel_carries_the_assets_and_the_page_files(installed):
+def test_the_wheel_carries_the_assets_and_the_page_files(installed, tmp_path):
     out = subprocess.run([str(installed / "python"), "-c",
                           "import lessons, app.web, pathlib; "
                           "print(pathlib.Path(lessons.__file__).parent)"],
-                         capture_output=True, text=True, check=True, cwd="/")
+                         capture_output=True, text=True, check=True, cwd="/",
+                         env=_env(tmp_path))
     pkg = Path(out.stdout.strip())
     assert ROOT not in pkg.parents, "the test imported the checkout, not the wheel"
     for rel in ("assets/puma560/puma560.urdf", "assets/recordings/box_carry.csv"):
