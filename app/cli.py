@@ -115,6 +115,8 @@ def _serve_class(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise ParamError("--workers", "needs at least 1")
+    if not 0 < args.port < 65536:
+        raise ParamError("--port", "a class needs a fixed port (1-65535), not 0")
     OriginPolicy.for_ports(args.host, [args.port], args.allowed_origin)  # raises OriginError
     return serve_class(ClassConfig(host=args.host, port=args.port, workers=args.workers,
                                    api_port=args.api_port,

@@ -307,11 +307,31 @@ def test_a_class_without_nginx_says_how_to_install_it(tmp_path):
     procs.check_bindable("127.0.0.1", port)
 
 
-def test_bad_worker_counts_are_refused(capsys):
+def test_bad_worker_counts_and_ports_are_refused(capsys):
     from app.cli import main
 
     assert main(["serve", "--workers", "0"]) == 2
     assert "--workers" in capsys.readouterr().err
+    assert main(["serve", "--workers", "2", "--port", "0"]) == 2
+    assert "--port" in capsys.readouterr().err
+    assert main(["serve", "--workers", "2", "--allowed-origin", "ftp://x"]) == 2
+
+
+def test_a_worker_accepts_pages_of_the_public_address_not_its_own_only():
+    """Behind nginx the browser's Origin and Host name the public port; on all interfaces a
+    page loaded by the machine's IP address is accepted (its Host matches), names are not."""
+    from app.hosting.worker import _origins, _parser
+
+    args = _parser().parse_args(["ui", "--port", "41000", "--public-host", "0.0.0.0",
+                                 "--public-port", "8080", "--allowed-origin",
+                                 "https://lab.example.org"])
+    policy = _origins(args)
+    assert policy.allows("http://127.0.0.1:8080") and policy.allows("http://localhost:8080")
+    assert policy.allows("https://lab.example.org")
+    assert policy.allows("http://10.1.2.3:8080", "10.1.2.3:8080")
+    assert not policy.allows("http://10.1.2.3:8080", "10.9.9.9:8080")
+    assert not policy.allows("http://lab.evil.example:8080", "lab.evil.example:8080")
+    assert not policy.allows("http://127.0.0.1:8081")
 
 
 # -- the configuration --------------------------------------------------------------------------

@@ -117,7 +117,7 @@ def standalone_conf(site: Site, prefix: Path) -> str:
     head = ["worker_processes 1;",
             f"pid {p}/nginx.pid;",
             f"error_log {p}/error.log warn;",
-            "events { worker_connections 4096; }",
+            "events { worker_connections 1024; }",  # two per tab: ~500 tabs
             "http {",
             "    access_log off;",
             f"    client_body_temp_path {p}/client_body;",
