@@ -284,8 +284,8 @@ def compute_once(kind: str, lesson_cls: type, values: Mapping[str, Any],
         value = compute()
         try:
             cache.put(key, kind, value)
-        except OSError as err:  # a full disk must not fail the run
-            log.warning("could not store a result (%s)", err)
+        except Exception as err:  # a full disk or an odd result must not fail the run
+            log.warning("could not store a result (%s: %s)", type(err).__name__, err)
         return value
 
 

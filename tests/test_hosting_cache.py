@@ -191,3 +191,9 @@ def _wait(cond, timeout: float) -> None:
     while not cond():
         assert time.monotonic() < deadline, "timed out"
         time.sleep(0.05)
+
+
+def test_a_result_the_cache_cannot_store_is_still_the_answer():
+    odd = {"label": "not a number"}  # metrics are numbers; this one cannot be stored
+    assert cache.compute_once("metrics", PhasePlane, {"gamma": 0.321}, lambda: odd) is odd
+    assert cache.lookup("metrics", PhasePlane, {"gamma": 0.321})[1] is None
