@@ -285,7 +285,9 @@ def test_stopping_leaves_no_process_and_no_port(tmp_path, how):
         _assert_nothing_left(tree, ports, c.port)
         if how == "SIGINT":
             assert "stopping CBF Lab" in c.log.read_text()
-            assert not nginx_dir.exists()  # its folder goes with it
+        else:  # killed outright, it could not delete its folder: the next start does
+            assert nginx_dir in proxy.remove_stale()
+        assert not nginx_dir.exists()
 
 
 def _nginx_prefix(tree: list[int]) -> Path:

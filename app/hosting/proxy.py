@@ -45,6 +45,24 @@ def find_nginx() -> str | None:
     return None
 
 
+PREFIX = "cbf-lab-nginx-"
+
+
+def remove_stale(root: Path | None = None) -> list[Path]:
+    """Delete the folders of supervisors that are gone (killed before they could clean up:
+    a folder is named after its supervisor's pid). Returns what was deleted."""
+    root = root or Path(tempfile.gettempdir())
+    gone = []
+    for d in root.glob(f"{PREFIX}*-*"):
+        pid = d.name[len(PREFIX):].split("-", 1)[0]
+        with contextlib.suppress(OSError):
+            if pid.isdigit() and d.stat().st_uid == os.getuid() and \
+                    not Path(f"/proc/{pid}").exists():
+                shutil.rmtree(d, ignore_errors=True)
+                gone.append(d)
+    return gone
+
+
 class Nginx:
     """One nginx serving ``site`` from its own temporary folder."""
 
@@ -54,7 +72,8 @@ class Nginx:
             raise NginxError(INSTALL_HINT)
         self.site = site
         self.env = env
-        self.dir = Path(tempfile.mkdtemp(prefix="cbf-lab-nginx-"))
+        remove_stale()
+        self.dir = Path(tempfile.mkdtemp(prefix=f"{PREFIX}{os.getpid()}-"))
         if os.geteuid() == 0:
             self.dir.chmod(0o755)  # nginx's workers run as nobody and must reach DIR
         self.conf = self.dir / "nginx.conf"
