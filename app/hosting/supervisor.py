@@ -37,9 +37,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import procs
+from .children import LOOPBACK, Child, ClassConfig, Launcher
 from .nginx_conf import Site, address
 from .proxy import Nginx, NginxError
-from .worker import ENV_SUPERVISOR, EXIT_PORT_TAKEN
+from .worker import EXIT_PORT_TAKEN
 
 log = logging.getLogger(__name__)
 
@@ -54,54 +55,6 @@ STOP_GRACE_S = 6.0
 # right after a restart (the dropped tabs' sessions being rebuilt), which it would slow.
 SPARE_AFTER_S = 20.0
 PR_SET_CHILD_SUBREAPER = 36
-LOOPBACK = "127.0.0.1"
-
-
-@dataclass(frozen=True)
-class ClassConfig:
-    """What the teacher asked for (``cbf-lab serve`` options)."""
-
-    host: str = "127.0.0.1"
-    port: int = 8080
-    workers: int = 2
-    api_port: int = 8000  # used with nginx=False; behind nginx the API is private
-    allowed_origins: tuple[str, ...] = ()
-    nginx: bool = True
-    nginx_binary: str | None = None
-
-    @property
-    def link_host(self) -> str:
-        return LOOPBACK if self.host in ("", "0.0.0.0", "::") else self.host
-
-    @property
-    def public_url(self) -> str:
-        return f"http://{address(self.link_host, self.port)}"
-
-
-@dataclass
-class Child:
-    """One supervised process and what it serves."""
-
-    name: str
-    role: str  # "ui" or "api"
-    host: str
-    port: int
-    proc: subprocess.Popen | None = None
-    started: float = 0.0
-    young_deaths: int = 0
-    not_before: float = 0.0  # back-off: not restarted before this time
-    last_ok: float = 0.0
-    restarts: int = 0
-
-    @property
-    def pid(self) -> int | None:
-        return self.proc.pid if self.proc is not None else None
-
-    def running(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    def health_path(self) -> str:
-        return "/cbf-lab/health" if self.role == "ui" else "/api/health"
 
 
 class Stop(Exception):
@@ -113,83 +66,32 @@ class Supervisor:
     config: ClassConfig
     env: dict[str, str] = field(default_factory=lambda: dict(os.environ))
     children: list[Child] = field(default_factory=list)
+    launch: Launcher = field(init=False)
     nginx: Nginx | None = None
     spare: subprocess.Popen | None = None
     _stopping: bool = False
     _nginx_not_before: float = 0.0
     _subreaper: bool = False
 
-    # -- the commands each child runs ---------------------------------------------------------
-    def _common(self) -> list[str]:
-        c = self.config
-        out = []
-        if c.nginx:
-            out += ["--public-host", c.host, "--public-port", str(c.port)]
-        for o in c.allowed_origins:
-            out += ["--allowed-origin", o]
-        return out
-
-    def _api_url(self) -> str:
-        c = self.config
-        if c.nginx:
-            return c.public_url
-        return f"http://{address(c.link_host, c.api_port)}"
-
-    def _ui_argv(self, host: str, port: str) -> list[str]:
-        jobs_each = max(1, (os.cpu_count() or 1) // self.config.workers)
-        return [sys.executable, "-m", "app.hosting.worker", "ui", "--host", host,
-                "--port", port, "--api-url", self._api_url(), "--jobs", str(jobs_each),
-                *self._common()]
-
-    def _argv(self, child: Child) -> list[str]:
-        if child.role == "ui":
-            return self._ui_argv(child.host, str(child.port))
-        return [sys.executable, "-m", "app.hosting.worker", "api", "--host", child.host,
-                "--port", str(child.port), *self._common()]
-
-    def _popen(self, argv: list[str], stdin: Any = subprocess.DEVNULL) -> subprocess.Popen:
-        """A child in its own session: a Ctrl-C in the terminal reaches the supervisor alone,
-        which then stops the children in order instead of racing them. Their stdout (viser's
-        banner naming a private port) is dropped; their logs go to stderr."""
-        return subprocess.Popen(argv, env={**self.env, ENV_SUPERVISOR: str(os.getpid())},
-                                stdin=stdin, stdout=subprocess.DEVNULL,
-                                start_new_session=True)
+    def __post_init__(self) -> None:
+        self.launch = Launcher(self.config, self.env)
 
     # -- starting -----------------------------------------------------------------------------
     def plan(self) -> None:
-        """Choose every child's address (private loopback ports behind nginx)."""
-        c = self.config
-        if c.workers < 1:
-            raise ValueError("--workers must be at least 1")
-        if c.nginx:
-            procs.check_bindable(c.host, c.port)
-            self.children = [Child(f"ui-{i + 1}", "ui", LOOPBACK, procs.free_port(LOOPBACK))
-                             for i in range(c.workers)]
-            self.children.append(Child("api", "api", LOOPBACK, procs.free_port(LOOPBACK)))
-        else:
-            self.children = [Child(f"ui-{i + 1}", "ui", c.host, c.port + i)
-                             for i in range(c.workers)]
-            self.children.append(Child("api", "api", c.host, c.api_port))
-            for child in self.children:
-                procs.check_bindable(child.host, child.port)
+        self.children = self.launch.plan()
 
     def site(self) -> Site:
-        c = self.config
-        return Site(listen=address(c.host, c.port),
-                    ui=tuple(address(ch.host, ch.port) for ch in self.children
-                             if ch.role == "ui"),
-                    api=tuple(address(ch.host, ch.port) for ch in self.children
-                              if ch.role == "api"))
+        return self.launch.site(self.children)
 
     def _start(self, child: Child, now: float) -> None:
-        child.proc = self._popen(self._argv(child))
+        child.proc = self.launch.popen(self.launch.argv(child))
         child.started = child.last_ok = now
 
     def _start_spare(self) -> None:
         if self.spare is None or self.spare.poll() is not None:
-            self.spare = self._popen(self._ui_argv(LOOPBACK if self.config.nginx
-                                                   else self.config.host, "-"),
-                                     stdin=subprocess.PIPE)
+            host = LOOPBACK if self.config.nginx else self.config.host
+            self.spare = self.launch.popen(self.launch.ui_argv(host, "-"),
+                                           stdin=subprocess.PIPE)
 
     def _use_spare(self, child: Child, now: float) -> bool:
         """Hand the spare ``child``'s port; False when no spare is ready."""
@@ -391,7 +293,7 @@ def serve_class(config: ClassConfig) -> int:
                  ", ".join(f"http://{address(ch.host, ch.port)}" for ch in sup.children
                            if ch.role == "ui"))
         api = f"{c.public_url}/api/ (docs {c.public_url}/docs)" if c.nginx else \
-            f"{sup._api_url()}/docs"
+            f"{sup.launch.api_url()}/docs"
         print(f"CBF Lab: {c.workers} workers at {where}  API: {api}  (Ctrl-C to stop)",
               flush=True)
         sup.run()
