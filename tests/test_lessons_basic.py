@@ -300,3 +300,19 @@ def test_every_lesson_states_its_tolerance_and_judges_with_it(lesson_id):
     assert m["within_tolerance"] == float(not tol.violated(m[tol.metric]))
     assert tol.below(L.history).shape == (len(L.history),)
     assert tol.describe().startswith(tol.metric)
+
+
+def test_texts_typeset_what_issue_11_asked():
+    """Piecewise barriers show both branches (cases), arg min is an operator (upright, limits
+    under it), and every lesson says what its continuous guarantee promises and what sampling
+    does to it."""
+    texts = {lid: cls.text for lid, cls in REGISTRY.items()}
+    assert texts["phase-plane"].count(r"\begin{cases}") == 2
+    assert r"\begin{cases}" in texts["human-replay"]
+    for lid in ("phase-plane", "disk-2d", "puma-wrist", "human-replay"):
+        assert r"\underset" in texts[lid] and r"\mathrm{arg\,min}" in texts[lid], lid
+    for lid, text in texts.items():
+        assert r"\operatorname{arg" not in text, lid
+        low = text.lower()
+        assert "continuous" in low and ("sampl" in low or "period" in low), lid
+        assert "promise" in low or lid == "human-replay" and "sampling" in low, lid
