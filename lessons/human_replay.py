@@ -8,9 +8,10 @@ takes effect: the robot state then is q_cmd(t) (already sent, hence known) and t
 extrapolated to t + τ. With it off, the filter uses the delayed measurement q_cur(t) and the
 obstacle's latest estimate as if they were current.
 
-The barrier, per control point i with radius ρ_i, d_i = ‖P_i - p_obs‖ - ρ_i and
-h = d if ḋ > 0 else d - ḋ²/(2 a_max) (eq. 17). Along ḋ <= 0, ḣ = ḋ - (ḋ/a_max) d̈ with
-d̈ = nᵀ(J q̈ + J̇q̇ - a_obs) + (‖v_rel‖² - ḋ²)/‖P - p_obs‖, linear in q̈: one row a·q̈ >= b.
+The barrier is eq. (17) per control point (``core/distance_barrier.py``: the rows for either
+condition, and why a row with no authority is only asked not to get worse). One kinematics pass
+per step (``Cobot.points``) serves the rows, QP (18)'s objective, the commanded end effector and,
+n_delay steps later, the scoring of the robot that pass planned for.
 """
 
 from __future__ import annotations
@@ -269,11 +270,6 @@ class HumanReplay(Lesson):
             i = self._next_sample
             self.estimator.push(self.rec_t[i], self.recording.p[i])
             self._next_sample += 1
-
-    def barrier_terms(self, q, v, p_o, v_o, a_o, margin: float = 0.0) -> DistanceTerms:
-        """Every control point at once (eq. 17): d, ḋ, h and the QP rows A q̈ >= b."""
-        return self.barrier.rows(*self.robot.points(q, v), p_o, v_o, a_o, self.condition,
-                                 margin)
 
     def rows(self, terms: DistanceTerms) -> list[Row]:
         """The same rows as objects, for the live equation panel."""
