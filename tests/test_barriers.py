@@ -186,3 +186,15 @@ def test_many_rows_at_once_get_the_same_allowance(alpha):
                                    atol=1e-12)
         if kind == "discrete":
             np.testing.assert_allclose(cond.floor_many(h), [cond.floor(x) for x in h], atol=1e-12)
+
+
+def test_braking_distance_barrier_is_eq_17_on_both_branches():
+    from lessons.core.distance_barrier import BrakingDistance
+
+    barrier = BrakingDistance(("a", "b", "c"), np.array([0.1, 0.1, 0.1]), a_max=2.0)
+    P = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]])
+    vel = np.array([[0.5, 0.0, 0.0], [0.0, -0.8, 0.0], [0.0, 0.0, 0.0]])  # away, toward, still
+    t = barrier.values(P, vel, np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(t.d, [0.9, 0.9, 1.9])
+    np.testing.assert_allclose(t.ddot, [0.5, -0.8, 0.0])
+    np.testing.assert_allclose(t.h, [0.9, 0.9 - 0.64 / 4.0, 1.9])

@@ -63,7 +63,8 @@ class BrakingDistance:
         return DistanceTerms(d, ddot, self._h(d, ddot), None)
 
     def _h(self, d: np.ndarray, ddot: np.ndarray) -> np.ndarray:
-        return np.where(ddot <= 0, d - ddot**2 / (2 * self.a_max), d)
+        """Both branches at once: min(ḋ, 0)² is ḋ² while closing and 0 while moving apart."""
+        return d - np.minimum(ddot, 0.0) ** 2 * (0.5 / self.a_max)
 
     def rows(self, P: np.ndarray, J: np.ndarray, drift: np.ndarray, vel: np.ndarray,
              p_o: np.ndarray, v_o: np.ndarray, a_o: np.ndarray, cond: Condition,
