@@ -28,7 +28,7 @@ from app.ui.tally import StatusTally
 from app.ui.widgets.charts import css
 from app.ui.widgets.comparison_plot import trail_colors
 from app.ui.widgets.controls import LogControl, log_ladder
-from app.ui.widgets.live_plots import MAX_PLOT_POINTS, plot_arrays
+from app.ui.widgets.live_plots import plot_arrays
 from app.ui.widgets.mathml import latex_to_mathml, markdown_with_math, split_display
 from app.ui.widgets.readouts import critical_rows, equation_html, extra_html, num, status_html
 from lessons import recordings
@@ -93,6 +93,7 @@ def make_session():
 
     def make(lesson_id: str = "phase-plane", **kw) -> Session:
         srv = build_server(port=0)
+        kw.setdefault("start_after", 0.0)  # no page script here: play at once
         s = Session(FakeClient(srv), lesson_id, start_loop=kw.pop("start_loop", False), **kw)
         made.append((s, srv))
         return s
@@ -375,8 +376,8 @@ def test_renderer_draws_every_element_type_and_updates_in_place(server):
             r.update(Scene(_every_element(), view=view, extent=2.0))
             names = {f"{ROOT}/{e.name}" for e in _every_element()}
             assert names <= r.names
-            trail = r._nodes[f"{ROOT}/trail"].handle
-            assert len(trail.points) <= geo.MAX_POLYLINE_POINTS
+            trail = r._trails[f"{ROOT}/trail"]
+            assert trail.chunks and len(trail.tail.points) <= 16 + 1  # sent in chunks
             assert set(r.drags.controls) == {"p", "disk"}
         disk = r._nodes[f"{ROOT}/disk"].handle
         r.update(Scene(_every_element(radius=0.6), view="3d", extent=2.0))
@@ -455,10 +456,10 @@ def test_plot_arrays_downsample_and_mark_infeasible_steps():
     h = _history(10_000, {4321})
     tally = StatusTally()
     tally.update(h)
-    t, x, marker, ramp = plot_arrays(h, Plot("x", ("x",)), tally.bad)
-    assert len(t) <= MAX_PLOT_POINTS + 1 and t[-1] == pytest.approx(9.999)
+    (t, x, marker), layout = plot_arrays(h, Plot("x", ("x",)), tally.bad, 10.0)
+    assert len(t) <= 1000 and t[-1] == pytest.approx(9.999)
     assert np.isfinite(marker).sum() == 1  # the single bad step survives downsampling
-    assert ramp[0] == x.min() and ramp[-1] == x.max()  # the hidden series that ranges y
+    assert layout.rug and not layout.ramp  # no series starts with NaN: no range series
     assert tally.bad_count == 1 and tally.first_bad_t == pytest.approx(4.321)
 
 

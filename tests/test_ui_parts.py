@@ -19,8 +19,13 @@ from app.ui.scene.renderer import ROOT
 from app.ui.scene.robot import GraphPoser, JointPoser, RobotView
 from app.ui.scene.view import SceneView
 from app.ui.server import build_server, stop_server
-from app.ui.widgets.cadence import PLOT_PERIOD, TEXT_PERIOD, Cadence
-from app.ui.widgets.page import dom_id, hide_index_boxes
+from app.ui.widgets.cadence import (
+    PLOT_BYTES_PER_S,
+    PLOT_MAX_PERIOD,
+    PLOT_PERIOD,
+    TEXT_PERIOD,
+    Cadence,
+)
 from lessons.core.scene import Robot
 from lessons.disk_2d import Disk2D
 from lessons.phase_plane import PhasePlane
@@ -37,22 +42,6 @@ def server():
 
 def test_viser_is_the_pinned_version_the_workarounds_were_written_for():
     assert viser.__version__ == "1.1.1"
-
-
-def test_log_slider_dom_id_is_the_id_viser_renders(server):
-    """``dom_id`` reads viser's private uuid; viser 1.1.1 sends that uuid as the slider's id
-    (its GuiSliderMessage) and renders the slider track with ``id={uuid}``. If viser renames
-    or moves it, this fails (and the browser test of the hidden index box with it)."""
-    slider = server.gui.add_slider(" ", 0, 10, 1, 3)
-    try:
-        uid = dom_id(slider)
-        assert isinstance(uid, str) and uid
-        assert server.gui._gui_input_handle_from_uuid[uid] is slider
-        css = hide_index_boxes([slider])
-        assert f'[id="{uid}"] + *' in css and "display: none" in css
-        assert hide_index_boxes([]) == ""
-    finally:
-        slider.remove()
 
 
 # -- playback ------------------------------------------------------------------------------------
@@ -148,12 +137,17 @@ def test_notifier_survives_a_client_without_notifications():
 
 
 # -- widget cadence ------------------------------------------------------------------------------
-def test_cadence_sends_plots_and_text_at_their_own_rates():
+def test_cadence_sends_plots_on_a_byte_budget_and_text_at_its_rate():
     c = Cadence()
-    assert c.plots_due(10.0) and c.text_due(10.0)
-    assert not c.plots_due(10.0 + PLOT_PERIOD / 2) and not c.text_due(10.0 + PLOT_PERIOD)
+    assert c.plots_due(10.0) and c.text_due(10.0) and c.clock_due(10.0)
+    c.plots_sent(10.0, 1000)  # a small push: due again after the shortest period
+    assert not c.plots_due(10.0 + PLOT_PERIOD / 2) and not c.text_due(10.0 + TEXT_PERIOD / 2)
     assert c.plots_due(10.0 + PLOT_PERIOD) and c.text_due(10.0 + TEXT_PERIOD)
-    assert c.plots_due(10.0 + PLOT_PERIOD, force=True)
+    c.plots_sent(20.0, PLOT_BYTES_PER_S)  # a big push waits as long as the budget says
+    assert not c.plots_due(20.9) and c.plots_due(21.0)
+    c.plots_sent(30.0, 100 * PLOT_BYTES_PER_S)  # but never longer than the longest period
+    assert c.plots_due(30.0 + PLOT_MAX_PERIOD)
+    assert c.plots_due(30.1, force=True)
     c.redrawn(10.0 + TEXT_PERIOD)
     assert c.text_due(10.0 + TEXT_PERIOD + 0.05)
 

@@ -16,6 +16,8 @@ from collections.abc import Callable
 
 import viser
 
+from lessons.core.params import ParamError
+
 log = logging.getLogger(__name__)
 
 NOTIFICATION_S = 6.0
@@ -74,6 +76,22 @@ class Notifier:
             fn()
         except Exception as exc:
             self.fail(exc, title)
+
+    def refused_change(self, exc: Exception, on_refused: Callable[[str], None] | None) -> None:
+        """The lesson refused a change with ``exc``. ``on_refused(message)``, when given,
+        reports it instead of the usual notification (the message names the parameter), and
+        then any error counts as a refusal (an uploaded file the lesson chokes on must not
+        stop the run); otherwise an invalid value is notified and any other error fails the
+        session."""
+        invalid = isinstance(exc, ParamError)
+        if on_refused is not None:
+            if not invalid:
+                log.warning("change refused by an error", exc_info=exc)
+            on_refused(str(exc) if invalid else f"{type(exc).__name__}: {exc}")
+        elif isinstance(exc, ParamError):
+            self.notify(f"{exc.name}: value refused", exc.message, color="red")
+        else:
+            self.fail(exc, "The lesson failed to apply the change")
 
     def refuse(self, title: str, heading: str, message: str) -> None:
         """Something the user gave was refused: recorded under ``title``, explained in a

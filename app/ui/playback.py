@@ -13,6 +13,14 @@ visibly), other tabs are never blocked, and a newer target simply replaces the o
 Every slice is a ``lesson.seek`` call, so a lesson that seeks in its own smarter way is
 respected.
 
+The same slices recompute a run after an edit (``recompute``): a finished or paused run whose
+parameters changed restarts and replays to where it was, so what is drawn follows every edit
+without pressing Play.
+
+A newly loaded lesson *waits* (``waiting``) until its page has rendered (``start``, from the
+page bridge) or ``start_after`` seconds have passed, so a run does not finish before the
+student can read the page.
+
 ``FrameLoop`` is the thread that calls the session's ``tick`` ``FPS`` times a second.
 """
 
@@ -28,6 +36,7 @@ from lessons.core.lesson import Lesson
 FPS = 30.0
 STEP_BUDGET = 0.5  # share of a frame the simulation may use before it slows down instead
 SEEK_BUDGET = 0.6  # share of a frame a seek may use (the rest draws the fast-forward)
+RECOMPUTE_BUDGET = 0.85  # ... and a recompute after an edit (its frames draw less often)
 STEP_BUTTON_S = 0.01  # "Step" advances this much simulated time (at least one dt)
 SLICE_STEPS = 32  # steps per lesson.seek call while seeking
 SPEED_RANGE = (0.25, 4.0)
@@ -80,17 +89,32 @@ class Playback:
         self.speed = 1.0
         self.lagging = False  # the last frame could not simulate all it wanted
         self.seeker = Seeker()
+        self.recomputing = False  # the pending seek replays the run after an edit
+        self.waiting_until: float | None = None  # monotonic time to start a waiting lesson
         self._carry = 0.0  # fraction of a step owed to the next frame
 
-    def load(self, lesson: Lesson) -> None:
-        """A newly opened lesson plays at once; the speed carries over. (A "loading" state
-        before a tab starts playing would begin here: ``playing`` False until the first
-        comparison or the page's first frame arrives, shown by ``Shell.show_playing``.)"""
+    def load(self, lesson: Lesson, start_after: float | None = None) -> None:
+        """A newly opened lesson; the speed carries over. It plays at once, or with
+        ``start_after`` waits (paused, ``waiting``) for ``start`` or that many seconds."""
         self.lesson = lesson
-        self.playing = True
+        self.playing = start_after is None or start_after <= 0
+        self.waiting_until = None if self.playing else time.monotonic() + float(start_after)
         self.lagging = False
+        self.recomputing = False
         self._carry = 0.0
         self.seeker.cancel()
+
+    @property
+    def waiting(self) -> bool:
+        return self.waiting_until is not None
+
+    def start(self) -> bool:
+        """A waiting lesson starts playing (its page has rendered); False if none waited."""
+        if self.waiting_until is None:
+            return False
+        self.waiting_until = None
+        self.playing = True
+        return True
 
     @property
     def seeking(self) -> float | None:
@@ -100,6 +124,8 @@ class Playback:
     # -- what the transport buttons do ----------------------------------------------------------
     def toggle(self) -> None:
         """Play or pause; a finished run starts again."""
+        if self.start():
+            return
         if self.lesson.done:
             self._restart()
             self.playing = True
@@ -107,10 +133,13 @@ class Playback:
             self.playing = not self.playing
 
     def pause(self) -> None:
+        """Pause; a lesson still waiting for its page then stays paused when it renders."""
         self.playing = False
+        self.waiting_until = None
 
     def step(self, seconds: float = STEP_BUTTON_S) -> int:
         """Pause and advance ``seconds`` of simulated time (at least one step)."""
+        self.waiting_until = None
         self.playing = False
         return self._steps(max(1, round(seconds / self.lesson.p["dt"])))
 
@@ -126,20 +155,48 @@ class Playback:
 
     def seek(self, t: float) -> None:
         self.seeker.request(t)
+        self.recomputing = False
+
+    @property
+    def target(self) -> float:
+        """Where the run is headed now: a pending seek's target, else the current time."""
+        target = self.seeker.target
+        return self.lesson.t if target is None else min(target, self.lesson.duration)
+
+    @property
+    def finished(self) -> bool:
+        """The run is over, or a pending seek takes it to its end."""
+        return self.lesson.done or self.target >= self.lesson.duration - 1e-12
+
+    def recompute(self, t: float, restart: bool = True) -> None:
+        """The drawn run no longer matches the parameters: replay it from the start to time
+        ``t`` in slices (``restart`` False: the lesson has already restarted itself). Playing
+        stays as it was; a run recomputed to its end is finished."""
+        if restart:
+            self.lesson.reset()
+        self._carry = 0.0
+        self.seeker.request(min(t, self.lesson.duration))
+        self.recomputing = True
 
     def restarted(self) -> None:
         """The lesson restarted itself (a start parameter changed): show its run at once."""
+        self.waiting_until = None
         self.playing = True
         self.seeker.cancel()
+        self.recomputing = False
 
     def halt(self) -> None:
         """Stop where it is and drop a pending seek (an error stopped the session)."""
         self.playing = False
+        self.waiting_until = None
         self.seeker.cancel()
+        self.recomputing = False
 
     # -- one frame ----------------------------------------------------------------------------
     def advance(self, frame_s: float) -> bool:
         """The simulation work of one frame of ``frame_s`` seconds; True if the lesson moved."""
+        if self.waiting_until is not None and time.monotonic() >= self.waiting_until:
+            self.start()  # no page said it rendered (a client without the page script)
         if self.seeker.active:
             self._seek_slice(frame_s)
             return True
@@ -160,8 +217,11 @@ class Playback:
         return done > 0 or self.lesson.done
 
     def _seek_slice(self, frame_s: float) -> None:
-        reached = self.seeker.work(self.lesson, time.perf_counter() + SEEK_BUDGET * frame_s)
+        budget = RECOMPUTE_BUDGET if self.recomputing else SEEK_BUDGET
+        reached = self.seeker.work(self.lesson, time.perf_counter() + budget * frame_s)
         self._carry = 0.0
+        if reached:
+            self.recomputing = False
         if reached and self.lesson.done:
             self.playing = False
 

@@ -22,7 +22,7 @@ from lessons.core.lesson import Lesson
 from .. import jobs
 from ..web import gate
 from ..web.origins import OriginPolicy
-from .session import Session
+from .session import START_AFTER_S, Session
 from .widgets.style import apply_theme
 
 log = logging.getLogger(__name__)
@@ -34,10 +34,12 @@ class SessionRegistry:
     remembered so the session is closed as soon as it exists."""
 
     def __init__(self, registry: Mapping[str, type[Lesson]] | None = None,
-                 lesson_id: str | None = None, api_url: str | None = None) -> None:
+                 lesson_id: str | None = None, api_url: str | None = None,
+                 start_after: float = START_AFTER_S) -> None:
         self.registry = registry
         self.lesson_id = lesson_id
         self.api_url = api_url
+        self.start_after = start_after
         self.sessions: dict[int, Session] = {}
         self._gone: set[int] = set()
         self._lock = threading.Lock()
@@ -46,7 +48,7 @@ class SessionRegistry:
     def connect(self, client: viser.ClientHandle) -> Session | None:
         try:
             session = Session(client, self.lesson_id, registry=self.registry,
-                              api_url=self.api_url)
+                              api_url=self.api_url, start_after=self.start_after)
         except Exception:  # one broken tab must not affect the server
             log.exception("could not start a session for client %s", client.client_id)
             return None
@@ -114,18 +116,20 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
                  registry: Mapping[str, type[Lesson]] | None = None,
                  lesson_id: str | None = None, verbose: bool = False,
                  api_url: str | None = None,
-                 origins: OriginPolicy | None = None) -> viser.ViserServer:
+                 origins: OriginPolicy | None = None,
+                 start_after: float = START_AFTER_S) -> viser.ViserServer:
     """Start the viser server (port 0: any free port, read it with ``server.get_port()``).
     ``registry`` and ``lesson_id`` override the lessons offered and the first one opened;
     ``api_url`` (the REST API's base URL) adds a link to its docs to every tab; ``origins``
-    are the pages allowed besides the server's own addresses (see ``app.web.gate``)."""
+    are the pages allowed besides the server's own addresses (see ``app.web.gate``);
+    ``start_after``: seconds a tab waits for its page to render before it plays anyway."""
     front = gate.Gate(origins or OriginPolicy(frozenset()))
     with gate.installed(front):
         server = viser.ViserServer(host=host, port=port, label="CBF Lab", verbose=verbose)
     front.policy = front.policy.with_ports(host, [server.get_port()])
     _GATES[server] = front
     apply_theme(server.gui)
-    sessions = SessionRegistry(registry, lesson_id, api_url)
+    sessions = SessionRegistry(registry, lesson_id, api_url, start_after)
     _REGISTRIES[server] = sessions
     server.on_client_connect(sessions.connect)
     server.on_client_disconnect(sessions.disconnect)

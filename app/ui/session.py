@@ -2,7 +2,8 @@
 
 Public surface (what a face, a tool or a test may call):
 
-    Session(client, lesson_id=None, *, registry=None, start_loop=True, api_url=None)
+    Session(client, lesson_id=None, *, registry=None, start_loop=True, api_url=None,
+            start_after=START_AFTER_S)
     session.lock                     the RLock guarding the lesson (hold it to read state)
     session.lesson                   the open lesson (``playback.lesson``)
     session.open_lesson(lesson_id)
@@ -11,39 +12,34 @@ Public surface (what a face, a tool or a test may call):
     session.upload(param, filename, content) -> bool
     session.download(kind) -> (filename, content)        "CSV" or "JSON"
     session.start_sweep() -> bool
+    session.bridge.receive(text)     a message as the page script sends it (``bridge.py``)
     session.tick(frame_s)            one frame (the loop calls it; tests call it directly)
     session.redraw()                 draw and show everything now, whatever is due
     session.close() / session.alive
 
-and its collaborators, each testable alone, to read: ``playback`` (clock, speed, stepping,
-seeking), ``view`` (renderer, backdrop, camera), ``shell`` and ``panels`` (widgets),
-``jobs`` (comparison runs, sweep), ``notifier`` (errors, notifications, the failed pause),
-``files`` (uploads, downloads).
+and its collaborators, each testable alone: ``playback`` (clock, speed, stepping, seeking,
+recomputing, waiting for the page), ``view`` (renderer, backdrop, camera), ``shell`` and
+``panels`` (widgets), ``frames`` (what a frame sends, when), ``bridge`` (the page script),
+``jobs`` (comparison runs, sweep), ``notifier`` (errors), ``files`` (uploads, downloads).
+
+A lesson opens *waiting* and plays once the page says its text has rendered (or after
+``start_after`` seconds: clients without the page script). Every accepted edit asks
+``edits.py`` whether the run on screen must be recomputed.
 
 Threads. viser calls GUI and scene callbacks on its thread pool; the frame loop runs on its
 own thread (``playback.FrameLoop``); comparison and sweep results arrive on the jobs'
 threads. Everything that touches the lesson, the playback or the widgets of a lesson runs
-under ``session.lock``, one re-entrant lock per session: re-entrant because setting a
-widget from Python runs its callback on the same thread (``_open`` sets the navigator, whose
-callback is ``open_lesson``) and public methods call each other. Nothing waits while holding
-it but the lesson's own work; a download is sent after releasing it. Sessions share nothing
-but the process-wide job runner (``app/jobs.py``).
-
-Where what comes next plugs in: auto-recompute of a finished run after an edit goes in
-``_changed``; a "loading" state before a tab plays in ``Playback.load``; exercises and hints
-panels in ``LessonPanels``; a link per lesson in ``Shell`` and ``widgets/page.py``; a replay
-export in ``files.py``; leaner plot and trail updates in ``LessonPanels.show_run`` and
-``scene/elements.py`` (timing in ``widgets/cadence.py``); keyboard shortcuts through the JS
-bridge that replaces ``widgets/page.py``, calling the same public methods as the buttons.
+under ``session.lock``, one re-entrant lock per session (setting a widget from Python runs
+its callback on the same thread, and public methods call each other). Nothing waits while
+holding it but the lesson's own work; a download is sent after releasing it. Sessions share
+nothing but the process-wide job runner (``app/jobs.py``).
 """
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import threading
-import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -52,20 +48,24 @@ import viser
 import lessons
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError
-from lessons.core.scene import Scene
+from lessons.core.scene import Polyline
 
+from .bridge import PageActions, PageBridge
+from .edits import Before, recompute_to, scene_params
 from .files import Refused, TabFiles, export_run
+from .frames import FrameDrawer
 from .jobs.tab_jobs import TabJobs
 from .notifier import Notifier
-from .playback import FrameLoop, Playback
+from .playback import STEP_BUTTON_S, FrameLoop, Playback
 from .scene.drag import DragSpec, Limits, drag_changes, drag_limits
 from .scene.view import SceneView
-from .widgets.cadence import Cadence
 from .widgets.panels import LessonPanels, PanelActions
 from .widgets.shell import QP_RESERVE_PX, Shell, ShellActions
 from .widgets.style import apply_theme
 
 log = logging.getLogger(__name__)
+
+START_AFTER_S = 4.0  # a tab whose page never says it rendered starts playing after this
 
 
 class Session:
@@ -75,10 +75,14 @@ class Session:
 
     def __init__(self, client: viser.ClientHandle, lesson_id: str | None = None, *,
                  registry: Mapping[str, type[Lesson]] | None = None,
-                 start_loop: bool = True, api_url: str | None = None) -> None:
+                 start_loop: bool = True, api_url: str | None = None,
+                 start_after: float = START_AFTER_S) -> None:
         self.client = client
         self.registry = dict(registry or lessons.REGISTRY)
         self.lock = threading.RLock()
+        self.start_after = start_after
+        self.opened = 0  # lessons opened so far: the page's ready names the one it rendered
+        self._scene_params: frozenset[str] = frozenset()
         apply_theme(client.gui)
         first = lesson_id or next(iter(self.registry))
         with self.lock:
@@ -91,7 +95,11 @@ class Session:
             self.shell = Shell(client.gui, titles, first, ShellActions(
                 self.open_lesson, self.play_pause, self.step_once, self.reset, self.set_speed),
                 api_url=api_url)
-            self.cadence = Cadence()
+            self.bridge = PageBridge(client.gui, PageActions(
+                self.registry, self.open_lesson, self._page_ready,
+                {"space": self.play_pause, "reset": self.reset, "step": self.step_once,
+                 "back": self._step_back}))
+            self.frames = FrameDrawer(client, self.view, self.shell)
             self.panels: LessonPanels | None = None
             self.playback = Playback(self.registry[first]())
             self._open(self.playback.lesson)
@@ -127,20 +135,44 @@ class Session:
         if self.panels is not None:
             self.panels.remove()
         self.jobs.cancel()
-        self.playback.load(lesson)  # before the navigator shows it: its callback sees it open
+        self.opened += 1
+        # before the navigator shows it: its callback sees it open
+        self.playback.load(lesson, start_after=self.start_after)
+        scene = lesson.scene()
+        self._scene_params = scene_params(scene.elements)
+        trails = any(isinstance(e, Polyline) and e.trail for e in scene.elements)
         self.panels = LessonPanels(self.shell, lesson, self._panel_actions(),
-                                   self.jobs.compare_on)
+                                   self.jobs.compare_on, opened=self.opened,
+                                   trails=self.view.renderer.show_trails if trails else None)
         self.shell.select(lesson.title)
         self.notifier.clear()
-        self.view.open(lesson.scene())
+        self.view.open(scene)
         self.jobs.request_comparison(lesson)
+        self._show_state()
         self.redraw()
+
+    def _show_state(self) -> None:
+        assert self.panels is not None
+        self.bridge.show(self.opened, not self.playback.waiting, f"lesson={self.lesson.id}",
+                         self.panels.log_slider_labels)
+
+    def _page_ready(self, opened: str) -> None:
+        """The page rendered the text of opening ``opened``: if it is still the open lesson,
+        its run starts."""
+        with self.lock:
+            if opened == str(self.opened) and self.playback.start():
+                self._show_state()
+
+    def _step_back(self) -> None:
+        with self.lock:
+            self.seek(max(0.0, self.playback.target - STEP_BUTTON_S))
 
     def _panel_actions(self) -> PanelActions:
         return PanelActions(on_change=lambda name, value: self.apply({name: value}),
                             on_compare=self._on_compare,
                             on_sweep=self.start_sweep, on_seek=self.seek,
-                            on_upload=self.upload, on_download=self.download)
+                            on_upload=self.upload, on_download=self.download,
+                            on_trails=self._on_trails)
 
     # -- transport: each is a user action, so each clears a failed pause ------------------------
     def play_pause(self) -> None:
@@ -164,7 +196,10 @@ class Session:
     def _user(self, action: Callable[[], object]) -> None:
         with self.lock:
             self.notifier.clear()
+            waiting = self.playback.waiting
             self.notifier.guard(action)
+            if waiting and not self.playback.waiting:
+                self._show_state()
             self.view.invalidate()
 
     # -- parameters and drags -------------------------------------------------------------------
@@ -174,37 +209,31 @@ class Session:
         notification, and any error of the lesson counts as a refusal (an uploaded file
         the lesson chokes on must not stop the run). True if the lesson accepted."""
         with self.lock:
+            pb = self.playback
+            before = Before(pb.finished, pb.playing, pb.target)
             try:
                 restarted = self.lesson.set(**changes)
             except Exception as exc:
-                self._refused(changes, exc, on_refused)
+                self.notifier.refused_change(exc, on_refused)
+                self._show_params(changes)  # the controls go back to the lesson's values
                 return False
             self.notifier.clear()
-            if restarted:
-                self.playback.restarted()
-            self._changed(changes, restarted)
+            self._changed(changes, restarted, before)
             return True
 
-    def _refused(self, changes: dict[str, Any], exc: Exception,
-                 on_refused: Refused | None) -> None:
-        invalid = isinstance(exc, ParamError)
-        if on_refused is not None:
-            if not invalid:
-                log.warning("change refused by an error", exc_info=exc)
-            on_refused(exc.message if invalid else f"{type(exc).__name__}: {exc}")
-        elif invalid:
-            self.notifier.notify(f"{exc.name}: value refused", exc.message, color="red")
-        else:
-            self.notifier.fail(exc, "The lesson failed to apply the change")
-        self._show_params(changes)
-
-    def _changed(self, changes: dict[str, Any], restarted: bool) -> None:
-        """The lesson accepted ``changes``: show them and recompute what depends on them.
-        (Auto-recompute of a finished run after a live edit would restart it here.)"""
+    def _changed(self, changes: dict[str, Any], restarted: bool, before: Before) -> None:
+        """The lesson accepted ``changes``: show them, and recompute the run on screen and
+        the comparison runs where they no longer match (``edits.py``)."""
         self._show_params(changes)
         L = self.lesson
         if restarted and self.panels is not None:  # the run's length may have changed
             self.panels.set_duration(float(L.duration), float(L.p["dt"]))
+        t = recompute_to(before, restarted, bool(self._scene_params & set(changes)),
+                         float(L.duration))
+        if t is not None:
+            self.playback.recompute(t, restart=not restarted)
+        elif restarted:
+            self.playback.restarted()
         if set(changes) - {L.compare_param}:
             self.jobs.request_comparison(L)
         self.view.invalidate()
@@ -247,6 +276,11 @@ class Session:
                 self.notifier.notify(f"{err.name}: cannot sweep", err.message, color="red")
                 return False
 
+    def _on_trails(self, on: bool) -> None:
+        with self.lock:
+            self.view.renderer.show_trails = on
+            self.view.invalidate()
+
     def _on_compare(self, on: bool) -> None:
         with self.lock:
             self.jobs.set_compare(on, self.lesson)
@@ -266,34 +300,12 @@ class Session:
             self._render(force=True)
 
     def _advance(self, frame_s: float) -> None:
+        waiting = self.playback.waiting
         if self.playback.advance(frame_s):
             self.view.invalidate()
-
-    def _scene(self) -> Scene:
-        return self.lesson.scene(comparison=self.jobs.shown)
+        if waiting and not self.playback.waiting:  # started by the timeout
+            self._show_state()
 
     def _render(self, force: bool = False) -> None:
-        L, pb, panels = self.lesson, self.playback, self.panels
-        assert panels is not None
-        now = time.monotonic()
-        with self._atomic():
-            drawn = self.view.draw(self._scene, throttle=pb.playing and not force, force=force)
-            if drawn is not None:
-                panels.scene_drawn(drawn)
-                self.cadence.redrawn(now)
-            self.shell.show_playing(pb.playing, L.done)  # cheap: only a changed label is sent
-            if self.cadence.plots_due(now, force):
-                panels.show_run(L, self.jobs.shown, follow_time=pb.seeking is None)
-                self.shell.show_clock(L.t, float(L.duration), pb.playing, pb.lagging,
-                                      pb.seeking)
-            if self.cadence.text_due(now, force):
-                panels.show_text(L, self.view.legend)
-
-    @contextlib.contextmanager
-    def _atomic(self) -> Iterator[None]:
-        """One frame's messages leave together: the client applies them at once, and the
-        server wakes its event loop once per frame instead of once per message (that wake-up
-        was half the cost of moving three robots)."""
-        atomic = getattr(self.client, "atomic", None)
-        with atomic() if atomic is not None else contextlib.nullcontext():
-            yield
+        assert self.panels is not None
+        self.frames.draw(self.lesson, self.playback, self.panels, self.jobs.shown, force)

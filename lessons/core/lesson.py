@@ -27,13 +27,20 @@ MAX_STEPS = 1_000_000  # a run longer than this is refused: it would tie a proce
 
 @dataclass(frozen=True)
 class Plot:
-    """One live plot: which columns against time, with a unit for the y axis."""
+    """One live plot: which columns against time, with a unit for the y axis.
+
+    ``colors`` (RGB, one per series) are the colours the scene draws the same things in, so a
+    plot and the 3-D view read alike; without them the UI's palette is used. ``symlog`` > 0
+    makes the y axis symmetric-logarithmic, linear within ±symlog: for barrier values whose
+    dips below zero are tiny next to their range (a few mm of a metre)."""
 
     title: str
     series: tuple[str, ...]
     unit: str = ""
     labels: tuple[str, ...] = ()
     log_y: bool = False
+    colors: tuple[tuple[int, int, int], ...] = ()
+    symlog: float = 0.0
 
 
 class Comparison(NamedTuple):

@@ -3,7 +3,8 @@
 The UI turns these into viser handles and updates them by ``name``; the figure command can draw
 the same data with matplotlib. A lesson never imports a renderer. Coordinates are 3-D world
 coordinates in the lesson's own units; 2-D lessons put z = 0 and set ``Scene.view = "2d"``.
-An element with ``drag`` set is draggable in the UI and writes the named lesson parameter.
+An element with ``drag`` set is draggable in the UI and writes the named lesson parameter; one
+with ``alarm`` set is in violation (its barrier is below zero) and is drawn in ``ALARM`` red.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ GREY: Color = (130, 130, 130)
 BLACK: Color = (20, 20, 20)
 PURPLE: Color = (150, 80, 200)
 TEAL: Color = (20, 160, 160)
+ALARM: Color = (255, 0, 60)
 PALETTE: tuple[Color, ...] = ((38, 110, 220), (240, 140, 30), (60, 170, 90), (150, 80, 200),
                               (220, 50, 47), (20, 160, 160))
 
@@ -37,6 +39,8 @@ class Element:
     drag: str | tuple[str, ...] | None = None
     drag_axes: tuple[bool, bool, bool] = (True, True, False)
     label: str = ""
+    # The safety condition this element stands for is violated now (h < 0): a collision.
+    alarm: bool = False
 
 
 @dataclass
@@ -58,6 +62,36 @@ class Polyline(Element):
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     width: float = 2.0
     dashed: bool = False
+    # A path the run leaves behind: the UI offers a toggle that hides every trail at once.
+    trail: bool = False
+
+
+@dataclass
+class Box(Element):
+    """A box with edge lengths ``size`` centred at ``center``, turned by ``wxyz``."""
+
+    center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    size: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+
+
+@dataclass
+class Rod(Element):
+    """A cylinder of ``radius`` from ``start`` to ``end`` (a limb of a figure, a strut)."""
+
+    start: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    end: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.1]))
+    radius: float = 0.02
+
+
+@dataclass
+class Group(Element):
+    """Parts (spheres, boxes, rods, points) in the group's own coordinates, placed together
+    by one pose: a figure made of primitives. Moving the group moves every part at once."""
+
+    parts: list[Element] = field(default_factory=list)
+    position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -135,3 +169,68 @@ def comparison_trails(comparison: list | None, param: str = "γ", first_color: i
     return [Polyline(f"compare_{i}", PALETTE[(i + first_color) % len(PALETTE)], points=run[1],
                      width=width, label=f"{param} = {run[0]:g}")
             for i, run in enumerate(comparison or [])]
+
+
+BOX_COLOR: Color = (196, 150, 90)
+SKIN: Color = (224, 186, 160)
+SHIRT: Color = (80, 100, 140)
+TROUSERS: Color = (60, 64, 80)
+
+
+def _bend(a: np.ndarray, b: np.ndarray, l1: float, l2: float, hint: np.ndarray) -> np.ndarray:
+    """The middle joint (elbow, knee) of a two-link limb from ``a`` to ``b``, bent toward
+    ``hint``; straight toward ``b`` when out of reach."""
+    d = b - a
+    n = float(np.linalg.norm(d))
+    if n >= l1 + l2 - 1e-9 or n < 1e-9:
+        return a + d * (l1 / (l1 + l2))
+    u = d / n
+    along = (l1 * l1 - l2 * l2 + n * n) / (2 * n)
+    side = hint - (hint @ u) * u
+    side /= max(float(np.linalg.norm(side)), 1e-9)
+    return a + u * along + side * np.sqrt(max(l1 * l1 - along * along, 0.0))
+
+
+def carried_box(name: str, corner: np.ndarray, size: tuple[float, float, float] = (0.3, 0.2, 0.2),
+                floor_z: float = 0.0, label: str = "", opacity: float = 0.4) -> Group:
+    """A person (primitives: rods and spheres) carrying a box whose top front right corner is
+    ``corner`` (what a motion-capture marker tracks), facing the robot base at the origin.
+    ``size`` is the box's width (side to side), depth and height in metres. The person stands
+    on ``floor_z`` and crouches when the box is low. Parts are in the group's frame (origin at
+    the corner, x toward the robot, z up) and rounded to 1 cm, so a renderer resends them only
+    when the posture really changes; the group's pose follows the corner every frame. The
+    person is translucent (``opacity``): a grown-up beside a small cobot would hide it."""
+    corner = np.asarray(corner, float)
+    w, d, h = (float(v) for v in size)
+    yaw = float(np.arctan2(-corner[1], -corner[0]))
+    z = round(float(corner[2]) - floor_z, 2)  # the corner's height above the floor
+    box_mid = np.array([-d / 2, w / 2, -h / 2])
+    chest_x = -d - 0.13
+    shoulder_z = min(1.45, max(0.75, z - h / 2 + 0.55)) - z  # local: crouch for a low box
+    hip_z = shoulder_z - 0.5
+    feet_z = -z
+    parts: list[Element] = [Box("box", BOX_COLOR, center=box_mid, size=(d, w, h))]
+    neck = np.array([chest_x, w / 2, shoulder_z + 0.04])
+    hips = np.array([chest_x, w / 2, hip_z])
+    parts += [Rod("torso", SHIRT, start=hips, end=neck, radius=0.14),
+              Sphere("head", SKIN, center=neck + [0.0, 0.0, 0.17], radius=0.11)]
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        shoulder = np.array([chest_x, w / 2 + sign * 0.2, shoulder_z])
+        hand = np.array([-d / 2, w / 2 + sign * (w / 2 + 0.03), -h / 2])
+        elbow = _bend(shoulder, hand, 0.31, 0.31, np.array([-0.3, sign * 0.6, -1.0]))
+        hip = hips + [0.0, sign * 0.1, 0.0]
+        foot = np.array([chest_x - 0.05, w / 2 + sign * 0.12, feet_z])
+        knee = _bend(hip, foot, 0.46, 0.46, np.array([1.0, 0.0, 0.0]))
+        parts += [Rod(f"upper_arm_{side}", SHIRT, start=shoulder, end=elbow, radius=0.045),
+                  Rod(f"forearm_{side}", SKIN, start=elbow, end=hand, radius=0.038),
+                  Rod(f"thigh_{side}", TROUSERS, start=hip, end=knee, radius=0.07),
+                  Rod(f"shin_{side}", TROUSERS, start=knee, end=foot, radius=0.055)]
+    for part in parts[1:]:
+        part.opacity = opacity
+    for part in parts:  # 1 cm steps: a swaying box does not resend the whole figure
+        for attr in ("center", "start", "end"):
+            if hasattr(part, attr):
+                setattr(part, attr, np.round(np.asarray(getattr(part, attr), float), 2))
+    c, s = np.cos(yaw / 2), np.sin(yaw / 2)
+    return Group(name, BOX_COLOR, parts=parts, position=corner.copy(),
+                 wxyz=(float(c), 0.0, 0.0, float(s)), label=label)

@@ -4,7 +4,8 @@ A spec is a viser ``add_*`` method with ``fixed`` arguments (a change recreates 
 ``live`` properties (assigned on the existing node; viser itself skips values that did not
 change). One builder per element type; a flat view stacks kinds of elements in painter's
 order. Pure functions of the element and the view, so they are tested without a scene; the
-renderer (``renderer.py``) turns specs into nodes. Robots are drawn by ``robot.py``.
+renderer (``renderer.py``) turns specs into nodes. Robots are drawn by ``robot.py``,
+polylines by ``trails.py`` (they grow, and are sent in chunks).
 """
 
 from __future__ import annotations
@@ -15,11 +16,25 @@ from typing import Any
 
 import numpy as np
 
-from lessons.core.scene import Arrow, Element, Label, Point, Points, Polyline, Region, Scene, Sphere
+from lessons.core.scene import (
+    ALARM,
+    Arrow,
+    Box,
+    Element,
+    Group,
+    Label,
+    Point,
+    Points,
+    Polyline,
+    Region,
+    Rod,
+    Scene,
+    Sphere,
+)
 
 from . import geometry as geo
 
-_HIDDEN_SEGMENT = np.zeros((1, 2, 3), np.float32)
+ALARM_OPACITY = 0.85
 
 
 @dataclass
@@ -65,7 +80,10 @@ def _rgb(color: tuple[int, int, int]) -> tuple[int, int, int]:
 
 
 def _opacity(el: Element) -> float | None:
-    return None if el.opacity >= 1.0 else float(el.opacity)
+    """None for opaque; an element in alarm is drawn at least ALARM_OPACITY opaque, so its
+    red reads as red and not as the pink of a translucent obstacle behind it."""
+    opacity = max(float(el.opacity), ALARM_OPACITY) if el.alarm else float(el.opacity)
+    return None if opacity >= 1.0 else opacity
 
 
 # -- one builder per element type ----------------------------------------------------------------
@@ -98,37 +116,37 @@ def _outline(el: Point, ctx: Context) -> Spec | None:
                  + ctx.lift(6.5), 0.002 * ctx.extent)
 
 
+def shown_color(el: Element) -> tuple[int, int, int]:
+    """The element's colour, or the alarm red while it is in violation."""
+    return ALARM if el.alarm else _rgb(el.color)
+
+
 def _sphere(el: Sphere, ctx: Context) -> Spec:
+    """A sphere, or a disk in a flat view. Its colour is live; an alarm (h < 0) turns it red
+    and more opaque (which recreates the node: alarms come and go rarely)."""
     center = np.asarray(el.center, float)
     if ctx.flat:  # a flat disk just under the drawing plane, so lines stay visible over it
         height = 0.004 * ctx.extent
-        return Spec("add_cylinder", {"radius": 1.0, "height": height, "color": _rgb(el.color),
+        return Spec("add_cylinder", {"radius": 1.0, "height": height,
                                      "opacity": _opacity(el), "radial_segments": 96,
                                      "cast_shadow": False, "receive_shadow": False,
                                      "material": "toon3"},
                     {"position": center - np.array([0, 0, 0.6 * height]),
-                     "scale": (float(el.radius), float(el.radius), 1.0)})
-    return Spec("add_icosphere", {"radius": 1.0, "color": _rgb(el.color), "opacity": _opacity(el),
-                                  "subdivisions": 4},
-                {"position": center, "scale": float(el.radius)})
+                     "scale": (float(el.radius), float(el.radius), 1.0),
+                     "color": shown_color(el)})
+    return Spec("add_icosphere", {"radius": 1.0, "opacity": _opacity(el), "subdivisions": 4},
+                {"position": center, "scale": float(el.radius), "color": shown_color(el)})
 
 
-def _polyline(el: Polyline, ctx: Context) -> Spec:
-    """The whole (downsampled) line as one node, resent when it grows. A lean live trail
-    would split it here: finished chunks as nodes of their own, only the last one live."""
-    pts = geo.downsample(el.points)
-    if len(pts) < 2:
-        segs, visible = _HIDDEN_SEGMENT, False
-    elif el.dashed:
-        segs, visible = geo.dashes(pts, 0.012 * ctx.extent, 0.009 * ctx.extent), True
-    else:
-        segs, visible = geo.segments(pts), True
-    if len(segs) == 0:
-        segs, visible = _HIDDEN_SEGMENT, False
-    segs = segs + ctx.lift(1.0 + min(float(el.width), 6.0) / 2.0)  # thicker lines on top
-    return Spec("add_line_segments", {"colors": _rgb(el.color), "thickness": float(el.width),
-                                      "thickness_units": "screen"},
-                {"points": segs.astype(np.float32), "visible": visible})
+def _alarm_caption(el: Element, ctx: Context) -> Spec | None:
+    """While a sphere is in violation, a label says so beside it (colour alone is not
+    enough for everyone)."""
+    if not (el.alarm and isinstance(el, Sphere)):
+        return None
+    pos = np.asarray(el.center, float) + np.array([0.7, -0.7, 0.7]) * float(el.radius)
+    return Spec("add_label", {"font_size_mode": "screen", "anchor": "top-left",
+                              "font_screen_scale": 0.85},
+                {"text": "h < 0: collision", "position": pos + ctx.lift(8.0)})
 
 
 def _points(el: Points, ctx: Context) -> Spec:
@@ -148,6 +166,32 @@ def _points(el: Points, ctx: Context) -> Spec:
     else:
         fixed["colors"] = colors
     return Spec("add_point_cloud", fixed, live)
+
+
+def _box(el: Box, ctx: Context) -> Spec:
+    return Spec("add_box", {"opacity": _opacity(el), "cast_shadow": False,
+                            "receive_shadow": False},
+                {"dimensions": tuple(float(v) for v in el.size), "color": shown_color(el),
+                 "position": np.asarray(el.center, float), "wxyz": tuple(el.wxyz)})
+
+
+def _rod(el: Rod, ctx: Context) -> Spec:
+    """A unit cylinder (viser's axis is z) scaled to the rod and turned onto it: moving a
+    limb changes its pose, never its geometry."""
+    start, end = np.asarray(el.start, float), np.asarray(el.end, float)
+    length = max(float(np.linalg.norm(end - start)), 1e-6)
+    r = float(el.radius)
+    return Spec("add_cylinder", {"radius": 1.0, "height": 1.0, "opacity": _opacity(el),
+                                 "radial_segments": 20, "cast_shadow": False,
+                                 "receive_shadow": False},
+                {"position": 0.5 * (start + end), "wxyz": geo.z_to(end - start),
+                 "scale": (r, r, length), "color": shown_color(el)})
+
+
+def _group(el: Group, ctx: Context) -> Spec:
+    """The frame that carries a group's parts (drawn as its children)."""
+    return Spec("add_frame", {"show_axes": False},
+                {"position": np.asarray(el.position, float), "wxyz": tuple(el.wxyz)})
 
 
 def _region(el: Region, ctx: Context) -> Spec:
@@ -240,7 +284,8 @@ def _caption(el: Element, ctx: Context) -> Spec | None:
 
 
 BUILDERS: dict[type, Callable[[Any, Context], Spec]] = {
-    Point: _point, Sphere: _sphere, Polyline: _polyline, Points: _points, Region: _region,
+    Point: _point, Sphere: _sphere, Points: _points, Region: _region, Box: _box, Rod: _rod,
+    Group: _group,
     Arrow: _arrow, Label: _label,
 }
 
@@ -259,10 +304,13 @@ def element_specs(el: Element, ctx: Context) -> list[tuple[str, Spec]]:
     caption = _caption(el, ctx)
     if caption is not None:
         out.append(("__caption", caption))
+    alarm = _alarm_caption(el, ctx)
+    if alarm is not None:
+        out.append(("__alarm", alarm))
     return out
 
 
 def legend_entries(scene: Scene) -> list[tuple[str, tuple[int, int, int]]]:
     """Labels of lines and regions, which have no single spot to write them on: a legend."""
     return [(e.label, e.color) for e in scene.elements
-            if e.label and isinstance(e, (Polyline, Region, Points))]
+            if e.label and isinstance(e, (Polyline, Region, Points, Group))]

@@ -1,20 +1,13 @@
-"""Pure-numpy geometry the renderer needs: downsampled polylines, segments, dashes, fans.
+"""Pure-numpy geometry the renderer needs: segments, dashes, fans, limb poses.
 
 Kept apart from the viser calls so it can be tested (and reasoned about) without a scene.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-
-from ..numeric import downsample_indices
-
-MAX_POLYLINE_POINTS = 2000
-
-
-def downsample(points: np.ndarray, limit: int = MAX_POLYLINE_POINTS) -> np.ndarray:
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    return points[downsample_indices(len(points), limit)]
 
 
 def segments(points: np.ndarray) -> np.ndarray:
@@ -22,10 +15,13 @@ def segments(points: np.ndarray) -> np.ndarray:
     return np.stack([points[:-1], points[1:]], axis=1)
 
 
-def dashes(points: np.ndarray, dash: float, gap: float, max_dashes: int = 4000) -> np.ndarray:
+def dashes(points: np.ndarray, dash: float, gap: float, max_dashes: int = 4000,
+           offset: float = 0.0) -> np.ndarray:
     """(M, 2, 3) dash segments along a polyline, dash/gap lengths in world units. Dashes are
-    placed by arc length (vectorised); a dash across a vertex is drawn straight, which is
-    invisible at dash sizes. Very long lines get longer periods instead of more dashes."""
+    placed by arc length (vectorised), the pattern anchored at arc length ``-offset`` (so a
+    line drawn in pieces keeps its phase: give each piece the arc length where it starts); a
+    dash across a vertex is drawn straight, which is invisible at dash sizes. Very long
+    lines get longer periods instead of more dashes."""
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(points) < 2:
         return np.zeros((0, 2, 3))
@@ -33,8 +29,12 @@ def dashes(points: np.ndarray, dash: float, gap: float, max_dashes: int = 4000) 
     total = float(cum[-1])
     period = max(dash + gap, total / max_dashes, 1e-12)
     dash = period * dash / (dash + gap)
-    starts = np.arange(0.0, total, period)
+    first = math.floor(offset / period) * period - offset  # <= 0: a dash may start before
+    starts = np.arange(first, total, period)
     ends = np.minimum(starts + dash, total)
+    starts = np.maximum(starts, 0.0)
+    keep = ends > starts
+    starts, ends = starts[keep], ends[keep]
 
     def at(s: np.ndarray) -> np.ndarray:
         return np.column_stack([np.interp(s, cum, points[:, i]) for i in range(3)])
@@ -53,3 +53,18 @@ def fan(polygon: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
     i = np.arange(n)
     faces = np.column_stack([np.zeros(n, int), 1 + i, 1 + (i + 1) % n])
     return verts.astype(np.float32), faces.astype(np.uint32)
+
+
+def z_to(direction: np.ndarray) -> tuple[float, float, float, float]:
+    """The (w, x, y, z) rotation that turns +z onto ``direction`` (a cylinder's axis)."""
+    d = np.asarray(direction, float)
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        return (1.0, 0.0, 0.0, 0.0)
+    d = d / n
+    w = 1.0 + float(d[2])
+    if w < 1e-9:  # pointing down: half a turn about x
+        return (0.0, 1.0, 0.0, 0.0)
+    q = np.array([w, -float(d[1]), float(d[0]), 0.0])
+    q /= np.linalg.norm(q)
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))

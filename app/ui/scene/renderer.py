@@ -2,8 +2,9 @@
 
 Every element's specs (``elements.py``) are applied under ``ROOT``: a node whose fixed
 arguments changed is recreated, live properties are assigned, nodes whose names disappear
-are removed. Robots are ``RobotView``s (``robot.py``); draggable elements get transform
-controls and grabbable nodes (``drag.py``).
+are removed. Robots are ``RobotView``s (``robot.py``), polylines ``Trail``s that send only
+what they gained (``trails.py``); draggable elements get transform controls and grabbable
+nodes (``drag.py``).
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ from dataclasses import dataclass
 
 import viser
 
-from lessons.core.scene import Robot, Scene
+from lessons.core.scene import Element, Group, Polyline, Robot, Scene
 
 from .drag import DragControls, DragHandler, LimitsFor
 from .elements import Context, Spec, element_specs, legend_entries
 from .robot import RobotView
+from .trails import Trail, trail_style
 
 ROOT = "/lesson"
 
@@ -35,13 +37,15 @@ class SceneRenderer:
         self.api = client.scene
         self._nodes: dict[str, _Node] = {}
         self._robots: dict[str, RobotView] = {}
+        self._trails: dict[str, Trail] = {}
         self.drags = DragControls(self.api, on_drag, limits_for)
         self.ctx = Context("3d", 2.0)
+        self.show_trails = True  # the trails toggle: polylines marked ``trail`` are left out
         self.legend: list[tuple[str, tuple[int, int, int]]] = []
 
     @property
     def names(self) -> set[str]:
-        return set(self._nodes) | set(self._robots)
+        return set(self._nodes) | set(self._robots) | set(self._trails)
 
     @property
     def floor_z(self) -> float | None:
@@ -53,32 +57,53 @@ class SceneRenderer:
         frames catch up) lets ghost robots skip frames."""
         self.ctx = Context(scene.view, max(float(scene.extent), 1e-6))
         seen: set[str] = set()
+        ghosts = 0
         for el in scene.elements:
             if isinstance(el, Robot):
-                seen.add(self._robot(el, throttle))
+                ghosts += el.opacity < 1.0
+                seen.add(self._robot(el, throttle, ghosts if el.opacity < 1.0 else 0))
                 continue
-            for suffix, spec in element_specs(el, self.ctx):
-                path = f"{ROOT}/{el.name}{suffix}"
-                handle = self._apply(path, spec)
-                if el.drag is not None and suffix in ("", "__outline"):
-                    self.drags.bind_node(el, handle)
-                seen.add(path)
-        for path in [p for p in self._nodes if p not in seen]:
+            if isinstance(el, Polyline):
+                if self.show_trails or not el.trail:
+                    seen.add(self._trail(el))
+                continue
+            seen |= self._element(el, ROOT)
+            if isinstance(el, Group):
+                for part in el.parts:
+                    seen |= self._element(part, f"{ROOT}/{el.name}")
+        # children before their parents (viser removes a parent's children with it)
+        for path in sorted((p for p in self._nodes if p not in seen), key=len, reverse=True):
             self._nodes.pop(path).handle.remove()
         for path in [p for p in self._robots if p not in seen]:
             self._robots.pop(path).remove()
+        for path in [p for p in self._trails if p not in seen]:
+            self._trails.pop(path).remove()
         self.drags.sync(scene.elements, self.ctx.extent)
         self.legend = legend_entries(scene)
 
     def clear(self) -> None:
-        for node in self._nodes.values():
-            node.handle.remove()
+        for path in sorted(self._nodes, key=len, reverse=True):  # children first
+            self._nodes[path].handle.remove()
         for robot in self._robots.values():
             robot.remove()
+        for trail in self._trails.values():
+            trail.remove()
         self._nodes.clear()
         self._robots.clear()
+        self._trails.clear()
         self.drags.clear()
         self.legend = []
+
+    def _element(self, el: Element, parent: str) -> set[str]:
+        """Draw one element under ``parent``; the node paths it uses."""
+        paths = set()
+        for suffix, spec in element_specs(el, self.ctx):
+            path = f"{parent}/{el.name}{suffix}"
+            handle = self._apply(path, spec)
+            if el.drag is not None and suffix in ("", "__outline"):
+                self.drags.bind_node(el, handle)
+            paths.add(path)
+        return paths
 
     def _apply(self, path: str, spec: Spec) -> viser.SceneNodeHandle:
         fp = spec.fingerprint()
@@ -97,14 +122,23 @@ class SceneRenderer:
             setattr(node.handle, key, value)
         return node.handle
 
-    def _robot(self, el: Robot, throttle: bool = False) -> str:
+    def _robot(self, el: Robot, throttle: bool = False, ghost: int = 0) -> str:
         path = f"{ROOT}/{el.name}"
         view = self._robots.get(path)
-        if view is not None and not view.matches(el):
+        if view is not None and not view.matches(el, ghost):
             view.remove()
             view = None
         if view is None:
-            view = RobotView(self.api, path, el)
+            view = RobotView(self.api, path, el, ghost)
             self._robots[path] = view
         view.update(el, throttle)
+        return path
+
+    def _trail(self, el: Polyline) -> str:
+        path = f"{ROOT}/{el.name}"
+        trail = self._trails.get(path)
+        if trail is None:
+            trail = self._trails[path] = Trail(self.api, path)
+        z = float(self.ctx.lift(1.0 + min(float(el.width), 6.0) / 2.0)[2])  # thick on top
+        trail.update(el, trail_style(el, self.ctx.flat, self.ctx.extent, z))
         return path

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     import yourdfpy
 
 GHOST_PERIOD_S = 1.0 / 15.0  # translucent robots move at most this often while a run plays
+GHOST_INFLATE = 0.006  # the k-th ghost is drawn (1 + k·this) times its size: no z-fighting
 _MOVING = ("revolute", "continuous", "prismatic")
 
 
@@ -132,13 +133,15 @@ def tint_of(el: Robot) -> Tint | None:
 class RobotView:
     """One robot under ``path``: a base frame holding the URDF's joint frames and meshes."""
 
-    def __init__(self, api: viser.SceneApi, path: str, el: Robot) -> None:
+    def __init__(self, api: viser.SceneApi, path: str, el: Robot, ghost: int = 0) -> None:
+        """``ghost``: this is the k-th translucent robot of the scene (0: not a ghost)."""
         self.urdf_path = Path(el.urdf)
         self.package_root = el.package_root
         self.tint = tint_of(el)
+        self.ghost = ghost if self.tint is not None else 0
         self.base = api.add_frame(path, show_axes=False, position=np.asarray(el.base, float))
         self.urdf = load_urdf(self.urdf_path, el.package_root)
-        nodes = add_urdf(api, self.urdf, path, self.tint)
+        nodes = add_urdf(api, self.urdf, path, self.tint, 1.0 + GHOST_INFLATE * self.ghost)
         self.frames, self.meshes = nodes.frames, nodes.meshes
         self.n_joints = len(self.urdf.actuated_joint_names)
         self.poser: Poser = (JointPoser.build(self.urdf, self.frames)
@@ -148,9 +151,9 @@ class RobotView:
         self._q: np.ndarray | None = None
         self._posed_at = -math.inf
 
-    def matches(self, el: Robot) -> bool:
+    def matches(self, el: Robot, ghost: int = 0) -> bool:
         return (Path(el.urdf) == self.urdf_path and el.package_root == self.package_root
-                and tint_of(el) == self.tint)
+                and tint_of(el) == self.tint and (self.tint is None or ghost == self.ghost))
 
     @property
     def floor_z(self) -> float:

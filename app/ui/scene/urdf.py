@@ -8,7 +8,9 @@ then one frame update (``robot.py`` does it). This is the layout of
 
 ``package://`` mesh paths are resolved against the element's ``package_root`` first, then
 next to the URDF, so robots from example-robot-data and from the project's own files both
-load. Translucent robots (ghosts) get one flat tint instead of the URDF's materials.
+load. Translucent robots (ghosts) get one flat tint instead of the URDF's materials, and may
+be drawn a little inflated (``scale``): a ghost exactly on top of the solid robot (both start
+from the same pose) would otherwise z-fight with it, striping the shared surfaces.
 """
 
 from __future__ import annotations
@@ -73,8 +75,9 @@ class UrdfNodes:
 
 
 def add_urdf(api: viser.SceneApi, urdf: yourdfpy.URDF, root: str,
-             tint: Tint | None = None) -> UrdfNodes:
-    """Add the robot's frames and meshes under node ``root`` (which the caller owns)."""
+             tint: Tint | None = None, scale: float = 1.0) -> UrdfNodes:
+    """Add the robot's frames and meshes under node ``root`` (which the caller owns); a
+    tinted robot's meshes are scaled by ``scale`` about their link frames."""
     scene = urdf.scene
     visual = f"{root}/visual"
     api.add_frame(visual, show_axes=False)
@@ -84,13 +87,13 @@ def add_urdf(api: viser.SceneApi, urdf: yourdfpy.URDF, root: str,
     for geom, mesh in scene.geometry.items():
         placed = mesh.copy()  # apply_transform: the graph may hold scale or reflection too
         placed.apply_transform(urdf.get_transform(geom, scene.graph.transforms.parents[geom]))
-        meshes.append(_add_mesh(api, node_name(scene, geom, visual), placed, tint))
+        meshes.append(_add_mesh(api, node_name(scene, geom, visual), placed, tint, scale))
     return UrdfNodes(frames, meshes)
 
 
 def _add_mesh(api: viser.SceneApi, name: str, mesh: trimesh.Trimesh,
-              tint: Tint | None) -> viser.MeshHandle | viser.GlbHandle:
+              tint: Tint | None, scale: float = 1.0) -> viser.MeshHandle | viser.GlbHandle:
     if tint is None:
         return api.add_mesh_trimesh(name, mesh)
     return api.add_mesh_simple(name, mesh.vertices, mesh.faces, color=tint[:3],
-                               opacity=tint[3])
+                               opacity=tint[3], scale=scale)

@@ -1,31 +1,49 @@
-"""How often the widgets show the live run: HTML and uPlot updates are not free for the
-browser, so plots go out ten times a second and text five times, whatever the frame rate.
+"""How often the widgets show the live run.
 
-Leaner plot updates (decimated further, or only the samples added since the last push) would
-change what ``LessonPanels.show_run`` sends; this only decides when.
+Three kinds of refresh, each on its own clock (``time.monotonic`` seconds):
+
+- the clock and the timeline: ten times a second (a few hundred bytes);
+- the charts: on a *byte budget*. viser resends a chart's every series whole on each push
+  (as float64; there is no append), so a push of B bytes makes the next one due after
+  ``B / PLOT_BYTES_PER_S`` seconds, at least ``PLOT_PERIOD`` and at most ``PLOT_MAX_PERIOD``.
+  Short runs and the start of long ones refresh four times a second; a tab's charts never
+  cost more than about ``PLOT_BYTES_PER_S`` however many series a lesson plots;
+- HTML read-outs (QP table, metrics, legend): five times a second; viser drops an unchanged
+  text, so a paused tab sends nothing.
 """
 
 from __future__ import annotations
 
-PLOT_PERIOD = 0.1
+CLOCK_PERIOD = 0.1
+PLOT_PERIOD = 0.25
+PLOT_MAX_PERIOD = 2.0
+PLOT_BYTES_PER_S = 60_000
 TEXT_PERIOD = 0.2
 TEXT_AFTER_REDRAW = 0.05  # a redrawn scene gets its legend and read-outs this soon
 
 
 class Cadence:
-    """Due times of the two kinds of widget refresh (``time.monotonic`` seconds)."""
+    """Due times of the widget refreshes."""
 
     def __init__(self) -> None:
-        self._next_plot = self._next_text = 0.0
+        self._next_clock = self._next_plot = self._next_text = 0.0
 
     def redrawn(self, now: float) -> None:
         self._next_text = min(self._next_text, now + TEXT_AFTER_REDRAW)
 
-    def plots_due(self, now: float, force: bool = False) -> bool:
-        if force or now >= self._next_plot:
-            self._next_plot = now + PLOT_PERIOD
+    def clock_due(self, now: float, force: bool = False) -> bool:
+        if force or now >= self._next_clock:
+            self._next_clock = now + CLOCK_PERIOD
             return True
         return False
+
+    def plots_due(self, now: float, force: bool = False) -> bool:
+        return force or now >= self._next_plot
+
+    def plots_sent(self, now: float, sent: int) -> None:
+        """``sent`` bytes of chart data just left (0: nothing had changed, ask again soon)."""
+        wait = min(max(PLOT_PERIOD, sent / PLOT_BYTES_PER_S), PLOT_MAX_PERIOD)
+        self._next_plot = now + (wait if sent else CLOCK_PERIOD)
 
     def text_due(self, now: float, force: bool = False) -> bool:
         if force or now >= self._next_text:

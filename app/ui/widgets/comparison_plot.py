@@ -14,14 +14,14 @@ from collections.abc import Sequence
 import numpy as np
 import viser
 
-from lessons.core.lesson import Comparison, Lesson
+from lessons.core.lesson import Comparison, Lesson, Plot
 from lessons.core.records import History
 from lessons.core.scene import PALETTE, Color, Scene
 
-from ..numeric import downsample_indices
+from ..decimate import Buckets
 from .charts import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
+from .live_plots import nbytes, y_scale
 
-MAX_POINTS = 1000
 LIVE_COLOR = "#212529"
 ZERO_COLOR = "#adb5bd"
 
@@ -41,6 +41,15 @@ def _color(colors: Sequence[Color], i: int) -> str:
     return css(colors[i] if i < len(colors) else PALETTE[(i + 1) % len(PALETTE)])
 
 
+def signal_plot(lesson: Lesson) -> Plot:
+    """The lesson's live plot of its compare signal (its axis settings carry over), or a
+    plain one."""
+    for plot in lesson.plots:
+        if lesson.compare_signal in plot.series:
+            return plot
+    return Plot(str(lesson.compare_signal), (str(lesson.compare_signal),))
+
+
 def live_on_grid(grid: np.ndarray, history: History, column: str) -> np.ndarray:
     """The live run's column on the comparison grid; NaN after the live run's time."""
     out = np.full(len(grid), np.nan)
@@ -53,17 +62,17 @@ def live_on_grid(grid: np.ndarray, history: History, column: str) -> np.ndarray:
     return out
 
 
-def compare_arrays(runs: Sequence[Comparison], history: History,
-                   column: str) -> tuple[np.ndarray, ...]:
+def compare_arrays(runs: Sequence[Comparison], history: History, column: str,
+                   span: float) -> tuple[np.ndarray, ...]:
     """(t, one signal per run, live signal, zero line, range ramp) on the first run's time
-    grid."""
-    base = np.asarray(runs[0].t, float)
-    grid = base[downsample_indices(len(base), MAX_POINTS)]
-    ys = [np.interp(grid, np.asarray(r.t, float), np.asarray(r.signal, float))
-          if len(r.t) else np.full(len(grid), np.nan) for r in runs]
-    live = live_on_grid(grid, history, column)
-    zero = np.zeros(len(grid))
-    return (grid, *ys, live, zero, range_ramp(len(grid), [*ys, live, zero]))
+    grid, min/max-decimated over ``span`` seconds (``decimate.Buckets``)."""
+    grid = np.asarray(runs[0].t, float)
+    buckets = Buckets(grid, span)
+    ys = [buckets.series(np.interp(grid, np.asarray(r.t, float), np.asarray(r.signal, float)))
+          if len(r.t) else np.full(len(buckets), np.nan) for r in runs]
+    live = buckets.series(live_on_grid(grid, history, column))
+    zero = np.zeros(len(buckets))
+    return (buckets.x(grid), *ys, live, zero, range_ramp(len(buckets), [*ys, live, zero]))
 
 
 class ComparisonPlot:
@@ -75,12 +84,14 @@ class ComparisonPlot:
         self.param = lesson.params.by_name[lesson.compare_param].display
         self.values = tuple(lesson.compare_values)
         self._key: tuple | None = None
+        self.duration = float(duration)
         self.colors: list[Color] = []  # of the trails, as last drawn in the scene
         n = len(self.values) + 4
         self.handle = gui.add_uplot(
             tuple(np.zeros(0) for _ in range(n)), self._series(self.values, [], float("nan")),
             title=f"{self.signal} for several {self.param}", height=190,
-            scales={"x": {"time": False, "range": (0.0, float(duration))}, "y": {"auto": True}},
+            scales={"x": {"time": False, "range": (0.0, float(duration))},
+                    "y": y_scale(signal_plot(lesson))},
             visible=False, **chart_options())
 
     def _series(self, values: Sequence[float], colors: Sequence[Color],
@@ -93,6 +104,7 @@ class ComparisonPlot:
         return ({"label": "t [s]"}, *runs, live, zero, RANGE_SERIES)
 
     def set_duration(self, duration: float) -> None:
+        self.duration = float(duration)
         self.handle.scales = {**self.handle.scales,
                               "x": {"time": False, "range": (0.0, float(duration))}}
 
@@ -100,23 +112,25 @@ class ComparisonPlot:
         self.colors = trail_colors(scene)
 
     def update(self, runs: Sequence[Comparison] | None, history: History,
-               live_value: float) -> bool:
-        """Redraw if anything changed; hide the chart while there are no runs."""
+               live_value: float) -> int:
+        """Redraw if anything changed (returns the bytes sent); hide the chart while there
+        are no runs."""
         colors = self.colors
         if not runs:
             self.handle.visible = False
             self._key = None
-            return False
+            return 0
         values = tuple(float(r.value) for r in runs)
         key = (id(runs), id(history), len(history), values, tuple(colors), live_value)
         if key == self._key:
-            return False
+            return 0
         if self._key is None or self._key[3:] != key[3:]:
             self.handle.series = self._series(values, colors, live_value)
         self._key = key
-        self.handle.data = compare_arrays(runs, history, self.signal)
+        data = compare_arrays(runs, history, self.signal, self.duration)
+        self.handle.data = data
         self.handle.visible = True
-        return True
+        return nbytes(data)
 
     def remove(self) -> None:
         self.handle.remove()

@@ -120,9 +120,15 @@ class Control:
             h.remove()
 
 
+def log_label(param: Param) -> str:
+    """The label of a logarithmic slider; the page script finds these labels (``.cbf-state``'s
+    ``data-log-sliders``) and hides the slider's index box."""
+    return f"{param.display}, log scale"
+
+
 class LogControl(Control):
     """A number box (exact value) over a slider on a logarithmic ladder of round values; the
-    slider's own index box is hidden by the stylesheet (class ``cbf-log``)."""
+    page script hides the slider's own index box, which would show a ladder index."""
 
     def __init__(self, gui: viser.GuiApi, param: Param, value: float,
                  on_change: OnChange) -> None:
@@ -134,8 +140,8 @@ class LogControl(Control):
         number.precision = max(number.precision, 4)  # typed values keep their digits
         self._bind(number, float, typed=True)
         marks = _decade_marks(self.ladder)
-        self.slider = gui.add_slider(" ", 0, len(self.ladder) - 1, 1, self._index(value),
-                                     marks=marks, hint=hint_for(param))
+        self.slider = gui.add_slider(log_label(param), 0, len(self.ladder) - 1, 1,
+                                     self._index(value), marks=marks, hint=hint_for(param))
         self.handles.append(self.slider)
         self.slider.on_update(lambda event: self._from_slider(int(event.target.value)))
 

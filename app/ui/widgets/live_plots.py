@@ -1,13 +1,24 @@
-"""Live uPlot charts, one per lesson ``Plot``: time on x, downsampled, infeasible steps marked.
+"""Live uPlot charts, one per lesson ``Plot``: time on x, min/max-decimated, infeasible steps
+marked.
 
-Each chart gets one extra series on its own fixed 0..1 scale: NaN everywhere except at
-infeasible steps, where it is a red point along the bottom edge (a rug). Its own scale keeps
-the NaNs out of the y auto-range, and the canvas skips drawing at NaN. The x range is pinned
-to [0, duration], so a run draws left to right.
+The data of a chart is bounded (``decimate.Buckets``: about a thousand points per series over
+the run's whole span, each bucket's min and max, so spikes survive) and pushed only when the
+run moved. A chart carries two extra series only while it needs them, because every series is
+resent whole on each push:
+
+- the *rug*, on its own fixed 0..1 scale: NaN except in buckets holding an infeasible step,
+  where it is a red point along the bottom edge; added when the first infeasible step appears;
+- the hidden *range ramp* (``charts.RANGE_SERIES``), needed only when a series starts with
+  NaN (uPlot's auto-range then fails) or the axis is logarithmic.
+
+The x range is pinned to [0, duration], so a run draws left to right. A ``Plot`` may give the
+scene's colours and a symmetric-log axis (uPlot's ``asinh`` distribution) that makes a dip of
+a few mm below zero visible next to values of a metre.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -17,42 +28,72 @@ from lessons.core.lesson import Plot
 from lessons.core.records import History
 from lessons.core.scene import PALETTE
 
-from ..numeric import downsample_indices
+from ..decimate import Buckets
 from .charts import RANGE_SERIES, chart_options, css, line_series, range_ramp, unranged
 
-MAX_PLOT_POINTS = 1000
 INFEASIBLE_COLOR = "#dc322f"
 RUG_Y = 0.03  # height of the infeasible markers on their 0..1 scale
 
 
-def bucket_any(flags: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """For each kept sample, whether any step between it and the next kept one is flagged,
-    so a short infeasible burst still shows after downsampling."""
-    if len(idx) == 0:
-        return np.zeros(0, bool)
-    return np.logical_or.reduceat(flags, idx) if len(flags) else np.zeros(len(idx), bool)
+@dataclass(frozen=True)
+class Layout:
+    """Which extra series a chart carries now."""
+
+    rug: bool = False
+    ramp: bool = False
 
 
-def plot_arrays(history: History, plot: Plot, bad: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(t, series..., infeasible marker, range ramp) for one chart, at most MAX_PLOT_POINTS
-    long."""
+def needs_ramp(ys: list[np.ndarray], plot: Plot) -> bool:
+    return plot.log_y or any(len(y) and not np.isfinite(y[0]) for y in ys)
+
+
+def plot_arrays(history: History, plot: Plot, bad: np.ndarray,
+                span: float) -> tuple[tuple[np.ndarray, ...], Layout]:
+    """(t, series..., [rug], [range ramp]) for one chart over a run of ``span`` seconds, and
+    the layout those arrays have."""
     n = len(history)
-    idx = downsample_indices(n, MAX_PLOT_POINTS)
-    t = history["t"][idx]
-    ys = [history[c][idx] for c in plot.series]
-    flags = bucket_any(bad[:n], idx) if len(bad) >= n else np.zeros(len(idx), bool)
-    marker = np.where(flags, RUG_Y, np.nan)
-    return (t, *ys, marker, range_ramp(len(t), ys, plot.log_y))
+    t = history["t"]
+    buckets = Buckets(t, span)
+    ys = [buckets.series(history[c]) for c in plot.series]
+    flags = np.asarray(bad[:n], bool) if len(bad) >= n else np.zeros(n, bool)
+    layout = Layout(rug=bool(flags.any()), ramp=needs_ramp(ys, plot))
+    out = [buckets.x(t), *ys]
+    if layout.rug:
+        out.append(np.where(buckets.any(flags), RUG_Y, np.nan))
+    if layout.ramp:
+        out.append(range_ramp(len(buckets), ys, plot.log_y))
+    return tuple(out), layout
 
 
-def _series(plot: Plot) -> tuple[dict[str, Any], ...]:
+def plot_series(plot: Plot, layout: Layout) -> tuple[dict[str, Any], ...]:
     labels = plot.labels or plot.series
-    lines = tuple(unranged(line_series(lab, css(PALETTE[i % len(PALETTE)])))
-                  for i, lab in enumerate(labels))
-    marker = {"label": "infeasible", "stroke": INFEASIBLE_COLOR, "width": 0, "scale": "flag",
-              "points": {"show": True, "size": 7, "fill": INFEASIBLE_COLOR,
-                         "stroke": INFEASIBLE_COLOR}}
-    return ({"label": "t [s]"}, *lines, marker, RANGE_SERIES)
+    colors = plot.colors or PALETTE
+    lines = []
+    for i, lab in enumerate(labels):
+        line = line_series(lab, css(colors[i % len(colors)]))
+        lines.append(unranged(line) if layout.ramp else line)
+    extra: list[dict[str, Any]] = []
+    if layout.rug:
+        extra.append({"label": "infeasible", "stroke": INFEASIBLE_COLOR, "width": 0,
+                      "scale": "flag", "auto": False,
+                      "points": {"show": True, "size": 7, "fill": INFEASIBLE_COLOR,
+                                 "stroke": INFEASIBLE_COLOR}})
+    if layout.ramp:
+        extra.append(RANGE_SERIES)
+    return ({"label": "t [s]"}, *lines, *extra)
+
+
+def y_scale(plot: Plot) -> dict[str, Any]:
+    scale: dict[str, Any] = {"auto": True}
+    if plot.log_y:
+        scale["distr"] = 3
+    elif plot.symlog > 0:
+        scale |= {"distr": 4, "asinh": float(plot.symlog)}
+    return scale
+
+
+def nbytes(arrays: tuple[np.ndarray, ...]) -> int:
+    return sum(int(np.asarray(a).size) * 8 for a in arrays)  # viser sends float64
 
 
 class LivePlots:
@@ -61,19 +102,17 @@ class LivePlots:
     def __init__(self, gui: viser.GuiApi, plots: tuple[Plot, ...], duration: float) -> None:
         self.plots = plots
         self.duration = duration
+        self.layouts = [Layout() for _ in plots]
         self.handles = [self._add(gui, p, duration) for p in plots]
-        self._last: tuple[int, int] | None = None
+        self._last: tuple[int, int, int] | None = None
 
     @staticmethod
     def _add(gui: viser.GuiApi, plot: Plot, duration: float) -> viser.GuiUplotHandle:
-        empty = tuple(np.zeros(0) for _ in range(len(plot.series) + 3))
-        y_scale: dict[str, Any] = {"auto": True}
-        if plot.log_y:
-            y_scale["distr"] = 3
+        empty = tuple(np.zeros(0) for _ in range(len(plot.series) + 1))
         title = f"{plot.title} [{plot.unit}]" if plot.unit else plot.title
         return gui.add_uplot(
-            empty, _series(plot), title=title, height=165,
-            scales={"x": {"time": False, "range": (0.0, float(duration))}, "y": y_scale,
+            empty, plot_series(plot, Layout()), title=title, height=165,
+            scales={"x": {"time": False, "range": (0.0, float(duration))}, "y": y_scale(plot),
                     "flag": {"auto": False, "range": (0.0, 1.0)}},
             **chart_options(),
         )
@@ -84,16 +123,22 @@ class LivePlots:
             for h in self.handles:
                 h.scales = {**h.scales, "x": {"time": False, "range": (0.0, float(duration))}}
 
-    def update(self, history: History, bad: np.ndarray) -> bool:
-        """Push new data if the run moved; True if anything was sent. (Every chart gets its
-        whole downsampled run each time; a leaner push would send only what changed.)"""
-        key = (id(history), len(history))
+    def update(self, history: History, bad: np.ndarray) -> int:
+        """Push new data if the run moved; returns the bytes sent (0: nothing changed)."""
+        n = len(history)
+        key = (id(history), n, int(np.count_nonzero(bad[:n])) if len(bad) >= n else 0)
         if key == self._last:
-            return False
+            return 0
         self._last = key
-        for plot, handle in zip(self.plots, self.handles, strict=True):
-            handle.data = plot_arrays(history, plot, bad)
-        return True
+        sent = 0
+        for i, (plot, handle) in enumerate(zip(self.plots, self.handles, strict=True)):
+            arrays, layout = plot_arrays(history, plot, bad, self.duration)
+            if layout != self.layouts[i]:  # a series comes or goes: restyle before the data
+                handle.series = plot_series(plot, layout)
+                self.layouts[i] = layout
+            handle.data = arrays
+            sent += nbytes(arrays)
+        return sent
 
     def remove(self) -> None:
         for h in self.handles:

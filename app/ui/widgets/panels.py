@@ -27,7 +27,6 @@ from .comparison_plot import ComparisonPlot
 from .controls import Control, LogControl, OnChange, build_control
 from .live_plots import LivePlots
 from .mathml import markdown_with_math
-from .page import hide_index_boxes
 from .readouts import equation_html, extra_html, legend_html, metrics_html
 from .shell import Shell
 from .sweep_panel import SweepPanel
@@ -45,11 +44,15 @@ class PanelActions:
     on_seek: Callable[[float], None]
     on_upload: Callable[[str, str, bytes], None]  # parameter, file name, content
     on_download: Callable[[str], None]  # "CSV" or "JSON"
+    on_trails: Callable[[bool], None] = lambda on: None  # the trails toggle
 
 
-def lesson_markdown(lesson: Lesson) -> str:
-    """Title, summary and text of a lesson, math typeset, in a div the stylesheet targets."""
-    return (f'<div class="cbf-text">\n\n<h3 class="cbf-title">{html.escape(lesson.title)}</h3>'
+def lesson_markdown(lesson: Lesson, opened: int = 0) -> str:
+    """Title, summary and text of a lesson, math typeset, in a div the stylesheet targets;
+    ``data-open`` tells the page script which opening of a lesson this text belongs to (it
+    reports back once it has rendered, and the run starts)."""
+    return (f'<div class="cbf-text" data-open="{int(opened)}">\n\n'
+            f'<h3 class="cbf-title">{html.escape(lesson.title)}</h3>'
             f'\n\n<p class="cbf-summary">{html.escape(lesson.summary)}</p>\n\n'
             f"{markdown_with_math(lesson.text)}\n\n</div>\n")
 
@@ -59,7 +62,8 @@ class LessonPanels:
     plots, legend."""
 
     def __init__(self, shell: Shell, lesson: Lesson, actions: PanelActions,
-                 compare_on: bool) -> None:
+                 compare_on: bool, opened: int = 0, trails: bool | None = None) -> None:
+        """``trails``: the state of the trails toggle, None for a lesson without trails."""
         gui = shell.gui
         self.homes = [shell.new_home(shell.timeline_home), shell.new_home(None),
                       shell.new_home(shell.text_tab), shell.new_home(shell.qp_tab),
@@ -72,12 +76,17 @@ class LessonPanels:
         with controls:
             self._build_controls(gui, lesson, actions.on_change)
             self.compare = self._build_compare(gui, lesson, actions.on_compare, compare_on)
+            self.trails = None
+            if trails is not None:
+                self.trails = gui.add_checkbox(
+                    "Show trails", trails, hint="Draw the paths the run leaves behind")
+                self.trails.on_update(lambda e: actions.on_trails(bool(e.target.value)))
             self.legend = gui.add_html("")
             self.sweep = (SweepPanel(gui, lesson, actions.on_sweep)
                           if plan_sweep(lesson) is not None else None)
             self.uploads = self._build_files(gui, lesson, actions)
         with text:
-            self.text = gui.add_markdown(lesson_markdown(lesson))
+            self.text = gui.add_markdown(lesson_markdown(lesson, opened))
         with qp:
             self.equations = gui.add_html("")
             self.extra = gui.add_html("")
@@ -87,11 +96,13 @@ class LessonPanels:
             self.compare_plot = (ComparisonPlot(gui, lesson, duration)
                                  if lesson.compare_signal and lesson.compare_param else None)
             self.xy = XYPlots(gui, lesson.xy_plots())
-        with controls:
-            gui.add_html(hide_index_boxes(c.slider for c in self.controls.values()
-                                          if isinstance(c, LogControl)))
         self.tally = StatusTally()  # the filter's status counts of this lesson's run
         self._shell = shell
+
+    @property
+    def log_slider_labels(self) -> list[str]:
+        """Labels of the logarithmic sliders: the page script hides their index boxes."""
+        return [c.slider.label for c in self.controls.values() if isinstance(c, LogControl)]
 
     # -- showing the live run ---------------------------------------------------------------
     def show_values(self, values: Mapping[str, Any], names: Iterable[str]) -> None:
@@ -113,29 +124,32 @@ class LessonPanels:
         if self.compare_plot is not None:
             self.compare_plot.follow_colors(scene)
 
-    def show_run(self, lesson: Lesson, comparison: Sequence[Comparison] | None,
-                 follow_time: bool) -> None:
-        """The fast part (plots, the timeline): cheap to send, so ten times a second."""
+    def show_run(self, lesson: Lesson, comparison: Sequence[Comparison] | None) -> int:
+        """The charts (time plots, comparison, XY), each only if its data changed; returns
+        the bytes sent, which set when the next push is due (``cadence.py``)."""
         self.tally.update(lesson.history)
-        self.plots.update(lesson.history, self.tally.bad)
+        sent = self.plots.update(lesson.history, self.tally.bad)
         if self.compare_plot is not None and lesson.compare_param is not None:
-            self.compare_plot.update(comparison, lesson.history,
-                                     float(lesson.p[lesson.compare_param]))
-        if follow_time:
-            self.timeline.follow(lesson.t)
+            sent += self.compare_plot.update(comparison, lesson.history,
+                                             float(lesson.p[lesson.compare_param]))
+        sent += self.xy.update(lesson.xy_plots, (id(lesson.history), len(lesson.history)))
+        return sent
 
-    def show_text(self, lesson: Lesson, legend: Sequence[tuple[str, Color]]) -> None:
-        """The slow part (HTML read-outs, XY plots): costly for the browser, five times a
-        second."""
+    def follow(self, t: float) -> None:
+        """The timeline follows the live time."""
+        self.timeline.follow(t)
+
+    def show_text(self, lesson: Lesson, legend: Sequence[tuple[str, Color]],
+                  stale: bool = False) -> None:
+        """The HTML read-outs: costly for the browser, five times a second (an unchanged text
+        is not resent). ``stale``: the run is being recomputed, its numbers are partial."""
         metrics = lesson.metrics()
         self._shell.show_status(self.tally)
         self.equations.content = equation_html(lesson.live.rows, lesson.live.result,
                                                metrics.get("filter_us_median"))
         self.extra.content = extra_html(lesson.live.extra)
-        self.metrics.content = metrics_html(metrics)
+        self.metrics.content = metrics_html(metrics, stale)
         self.legend.content = legend_html(legend)
-        if self.xy.handles:
-            self.xy.update(lesson.xy_plots())
 
     # -- building -----------------------------------------------------------------------------
 

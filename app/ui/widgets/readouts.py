@@ -50,8 +50,10 @@ def vec(u: np.ndarray) -> str:
 
 
 def time_html(t: float, duration: float, playing: bool, lagging: bool = False,
-              seeking: float | None = None) -> str:
-    """The clock; ``seeking`` is the target of a seek under way."""
+              seeking: float | None = None, phase: str | None = None) -> str:
+    """The clock; ``seeking`` is the target of a seek under way; ``phase`` says why the run
+    does not play ("loading": the page is still rendering; "recomputing": an edit is being
+    replayed)."""
     state = "running" if playing else ("finished" if t >= duration - 1e-12 else "paused")
     lag = ' <span class="cbf-warn" title="the simulation cannot keep up">· slowed</span>' \
         if lagging and playing else ""
@@ -59,9 +61,15 @@ def time_html(t: float, duration: float, playing: bool, lagging: bool = False,
         state = "seeking"
         lag = (f' <span class="cbf-warn" title="recomputing the run up to the chosen time">'
                f"seeking… → {seeking:.2f} s</span>")
+    if phase == "recomputing" and seeking is not None:
+        state = "recomputing"
+        lag = (f' <span class="cbf-warn" title="the run is replayed with the new parameters">'
+               f"→ {seeking:.2f} s</span>")
+    elif phase == "loading":
+        state, lag = "loading", ""
     return (f'<div class="cbf-time"><span class="cbf-t">t = {t:.3f} s</span>'
             f'<span class="cbf-dim"> / {duration:g} s</span>'
-            f'<span class="cbf-state cbf-{state}">{state}</span>{lag}</div>')
+            f'<span class="cbf-phase cbf-{state}">{state}</span>{lag}</div>')
 
 
 def status_html(tally: StatusTally) -> str:
@@ -155,14 +163,19 @@ def extra_html(extra: Mapping[str, float]) -> str:
             f'step</div><div class="cbf-metrics">{items}</div></div>')
 
 
-def metrics_html(metrics: Mapping[str, float]) -> str:
+def metrics_html(metrics: Mapping[str, float], stale: bool = False) -> str:
     """Summary metrics of the run (the counts and the median filter time are shown
-    elsewhere)."""
+    elsewhere); ``stale`` greys them out while the run is recomputed."""
     skip = {"steps", "infeasible_steps", "filter_us_median"}
     items = "".join(f'<div><span class="cbf-dim">{html.escape(str(k))}</span> '
                     f'<b>{num(float(v))}</b></div>' for k, v in metrics.items()
                     if k not in skip and isinstance(v, int | float | np.number))
-    return f'<div class="cbf-metrics">{items}</div>' if items else ""
+    if not items:
+        return ""
+    if stale:
+        return (f'<div class="cbf-metrics cbf-stale" title="recomputing the run after an '
+                f'edit: numbers of the part recomputed so far">{items}</div>')
+    return f'<div class="cbf-metrics">{items}</div>'
 
 
 def legend_html(entries: Sequence[tuple[str, tuple[int, int, int]]]) -> str:

@@ -4,8 +4,7 @@ Built once per tab and kept when the user opens another lesson: the lesson navig
 transport (play, step, reset, speed), the time read-out, the status bar, an optional link to
 the REST API, and the empty homes the lesson panels (``panels.py``) fill: the timeline, the
 control panel (right), the lesson text (left, top), the plots (left, bottom) and the floating
-live QP. A link per lesson would sit beside the navigator (its query string needs the page
-bridge in ``page.py``, see there).
+live QP. The page address follows the open lesson (``?lesson=ID``, kept by the page script).
 """
 
 from __future__ import annotations
@@ -17,7 +16,6 @@ from dataclasses import dataclass
 import viser
 
 from ..tally import StatusTally
-from .page import TITLE_HTML
 from .readouts import status_html, time_html
 from .style import CSS
 
@@ -57,7 +55,7 @@ class Shell:
         gui.main_panel.dock_right()
         gui.main_panel.set_width(360)
         self._ids_by_title = {title: lid for lid, title in titles.items()}
-        gui.add_html(CSS + TITLE_HTML, order=0)
+        gui.add_html(CSS, order=0)
         self.nav = gui.add_dropdown("Lesson", tuple(titles.values()), order=1,
                                     initial_value=titles[current],
                                     hint="Each lesson is one example of the tutorial")
@@ -108,8 +106,8 @@ class Shell:
             self.play.icon = viser.Icon.PLAYER_PAUSE if playing else viser.Icon.PLAYER_PLAY
 
     def show_clock(self, t: float, duration: float, playing: bool, lagging: bool,
-                   seeking: float | None) -> None:
-        self.time.content = time_html(t, duration, playing, lagging, seeking)
+                   seeking: float | None, phase: str | None = None) -> None:
+        self.time.content = time_html(t, duration, playing, lagging, seeking, phase)
 
     def show_status(self, tally: StatusTally) -> None:
         self.status.content = status_html(tally)

@@ -2,8 +2,8 @@
 
 viser's HTML element inserts its content with innerHTML, so a ``<style>`` element placed there
 applies to the whole page; that is how the read-outs and the typeset math get their look
-without touching viser's own bundle. What reaches into viser's page itself (its title, its
-key handling, one element's DOM id) lives in ``page.py``.
+without touching viser's own bundle. Page-wide behaviour (the title, key handling, hiding the
+index box of log sliders) is the page script's, ``app/web/static/app.js``.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ math[display="inline"] { font-size: 1.04em; }
   font-variant-numeric: tabular-nums; }
 .cbf-t { font-size: 1.18em; font-weight: 600; }
 .cbf-dim { color: #868e96; }
-.cbf-state { margin-left: auto; font-size: 0.72em; text-transform: uppercase;
+.cbf-phase { margin-left: auto; font-size: 0.72em; text-transform: uppercase;
   letter-spacing: 0.06em; padding: 0.1em 0.55em; border-radius: 1em; background: #eef1f5;
   color: #555; }
 .cbf-running { background: #e3f4e8; color: #1f7a3a; }
@@ -67,7 +67,9 @@ math[display="inline"] { font-size: 1.04em; }
   font-size: 0.8em; }
 .cbf-legend i { display: inline-block; width: 1.3em; height: 0.28em; border-radius: 0.14em;
   margin-right: 0.35em; vertical-align: middle; }
-.cbf-seeking { background: #fff4e0; color: #b35c00; }
+.cbf-seeking, .cbf-recomputing { background: #fff4e0; color: #b35c00; }
+.cbf-loading { background: #f1f3f5; color: #868e96; }
+.cbf-stale { opacity: 0.45; }
 .cbf-extra { border-top: 1px solid #e9ecef; margin-top: 0.3em; }
 .cbf-extra .cbf-metrics { background: #f8f9fb; padding-top: 0.15em; }
 .cbf-extra-head { font-size: 0.72em; color: #868e96; padding: 0.2em 0.7em 0; }

@@ -8,7 +8,7 @@ and is drawn as markers; a dense one (a boundary curve) as a line.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -62,6 +62,7 @@ class XYPlots:
     def __init__(self, gui: viser.GuiApi, plots: Sequence[XYPlot]) -> None:
         self.handles = [self._add(gui, p) for p in plots]
         self._styles = [xy_series(p) for p in plots]
+        self._key: object = None
 
     @staticmethod
     def _add(gui: viser.GuiApi, plot: XYPlot) -> viser.GuiUplotHandle:
@@ -70,13 +71,22 @@ class XYPlots:
                              scales={"x": {"time": False, "auto": True}, "y": {"auto": True}},
                              **opts)
 
-    def update(self, plots: Sequence[XYPlot]) -> None:
-        for i, (plot, handle) in enumerate(zip(plots, self.handles, strict=False)):
+    def update(self, plots: Callable[[], Sequence[XYPlot]], key: object) -> int:
+        """Re-evaluate and push the plots when ``key`` (the run's state) changed; returns the
+        bytes sent."""
+        if key == self._key or not self.handles:
+            return 0
+        self._key = key
+        sent = 0
+        for i, (plot, handle) in enumerate(zip(plots(), self.handles, strict=False)):
             style = xy_series(plot)
             if style != self._styles[i]:  # a series filled up (or emptied): restyle it
                 handle.series = style
                 self._styles[i] = style
-            handle.data = xy_arrays(plot)
+            data = xy_arrays(plot)
+            handle.data = data
+            sent += sum(int(a.size) * 8 for a in data)
+        return sent
 
     def remove(self) -> None:
         for h in self.handles:

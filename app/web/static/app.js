@@ -7,11 +7,14 @@
  *
  *   boot    {query, width, height}   once, when the bridge appears: ?lesson=...&gamma=...
  *   ready   {open}                   the lesson text of open #N has rendered: start playing
+ *                                    (sent again every second until data-started says N)
  *   key     {key}                    space / reset / step / back, outside text fields
  *
- * It also names sliders and number boxes for screen readers ("γ [1/s] = 5"), keeps the
- * address bar on the open lesson (?lesson=ID&...), and hides the index box of logarithmic
- * sliders (whose number box above shows the real value).
+ * It also names the tab, names sliders and number boxes for screen readers ("γ [1/s] = 5"),
+ * keeps the address bar on the open lesson (?lesson=ID&..., once boot has read it), hides
+ * the index box of logarithmic sliders (whose number box above shows the real value), keeps
+ * arrow keys on a focused slider from also moving viser's camera, and clears a file input
+ * after each choice, so choosing the same file again (after an error) uploads it again.
  */
 (() => {
   "use strict";
@@ -20,6 +23,8 @@
   let count = 0;
   let booted = false;
   let readyFor = null;
+  let readyTimer = null;
+  document.title = "CBF Lab";
 
   const rowOf = (label) => label.closest(".mantine-Flex-root");
   const labelText = (label) => label.textContent.replace(/\s+/g, " ").trim();
@@ -58,18 +63,39 @@
     const el = state();
     if (!el) return;
     const query = el.getAttribute("data-query");
-    if (query !== null && /^[\w=&.,%+:-]*$/.test(query)) {
+    if (booted && query && /^[\w=&.,%+:-]*$/.test(query)) {
       const want = query ? "?" + query : location.pathname;
       if (location.search !== (query ? "?" + query : "")) history.replaceState(null, "", want);
     }
     const open = el.getAttribute("data-open");
+    const started = el.getAttribute("data-started");
     const text = document.querySelector(".cbf-text");
     if (open && open !== readyFor && text && text.getAttribute("data-open") === open) {
       readyFor = open;
       // two frames: the text has been laid out and painted before the run starts
-      requestAnimationFrame(() => requestAnimationFrame(() => send("ready", { open })));
+      requestAnimationFrame(() => requestAnimationFrame(() => sendReady(open)));
+    }
+    if (started === open && readyTimer !== null) {
+      clearInterval(readyTimer);
+      readyTimer = null;
     }
     hideIndexBoxes(el.getAttribute("data-log-sliders"));
+  }
+
+  function sendReady(open) {
+    send("ready", { open });
+    if (readyTimer !== null) clearInterval(readyTimer);
+    // an edit of the bridge can be lost if two come too close together: say it again
+    readyTimer = setInterval(() => {
+      const el = state();
+      if (!el || el.getAttribute("data-open") !== open ||
+          el.getAttribute("data-started") === open) {
+        clearInterval(readyTimer);
+        readyTimer = null;
+        return;
+      }
+      send("ready", { open });
+    }, 1000);
   }
 
   function hideIndexBoxes(json) {
@@ -80,9 +106,11 @@
     for (const label of document.querySelectorAll("label")) {
       if (!names.includes(labelText(label))) continue;
       const row = rowOf(label);
-      const box = row && row.querySelector("[role=slider]") &&
-        row.querySelector(".mantine-NumberInput-root");
+      if (!row || !row.querySelector("[role=slider]")) continue;
+      const box = row.querySelector(".mantine-NumberInput-root");
       if (box) box.style.display = "none";
+      // the number box above is labelled already; this label stays for screen readers
+      label.style.visibility = "hidden";
     }
   }
 
@@ -127,9 +155,26 @@
     });
   }
 
+  // viser's camera listens for arrow keys on the document and does not know a slider thumb
+  // is a form element: stop them at the body (after React handled them for the slider).
+  document.body.addEventListener("keydown", (event) => {
+    const t = event.target;
+    if (t && t.closest && t.closest("[role=slider]")) event.stopPropagation();
+  });
+
+  // A file input fires "change" only when its value changes: choosing the same file again
+  // (to retry after fixing it, or after an error) would do nothing. viser has read the
+  // chosen file by the time this bubbling listener runs; clearing the value re-arms it.
+  document.addEventListener("change", (event) => {
+    const t = event.target;
+    if (t instanceof HTMLInputElement && t.type === "file") {
+      setTimeout(() => { t.value = ""; }, 0);
+    }
+  });
+
   new MutationObserver(onChange).observe(document.documentElement,
     { childList: true, subtree: true, attributes: true,
-      attributeFilter: ["data-open", "data-query", "aria-valuenow", "value"] });
+      attributeFilter: ["data-open", "data-started", "data-query", "aria-valuenow", "value"] });
   document.addEventListener("keydown", onKey);
   document.addEventListener("input", onChange, true);
   onChange();

@@ -1,0 +1,152 @@
+"""The page bridge: how a tab's session and CBF Lab's page script (``app/web/static/app.js``)
+talk, beyond viser's widgets.
+
+Page -> server: the script writes small JSON objects into one hidden text input labelled
+``cbf-bridge``; viser delivers each as an edit of that input. Every such message is untrusted
+input: at most ``MAX_MESSAGE`` characters, a JSON object whose ``kind`` is known and whose
+fields have the expected types and sizes, or it is ignored (logged at debug level, never an
+error shown to anyone):
+
+    boot   {query: str, width: number, height: number}   once, when the bridge appears
+    ready  {open: str}                                   the lesson text of open #N rendered
+    key    {key: "space" | "reset" | "step" | "back"}   a shortcut outside text fields
+
+Server -> page: attributes of one hidden ``.cbf-state`` element (an HTML widget):
+
+    data-open         "N": the number of the lesson opened last (the lesson text carries the
+                      same ``data-open``, so the script knows when *that* text has rendered)
+    data-started      "N" once open #N plays (the script stops re-sending ``ready``)
+    data-query        "lesson=ID": the page keeps its address bar on it (a reload, a link)
+    data-log-sliders  JSON list of the labels of logarithmic sliders, whose index box the
+                      script hides (their number box above shows the real value)
+
+Clients without the script (protocol clients, tests) never send ``ready``; the session starts
+them after a timeout instead (``Session``).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import logging
+import math
+from collections.abc import Callable, Collection, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+from urllib.parse import parse_qs
+
+import viser
+
+log = logging.getLogger(__name__)
+
+LABEL = "cbf-bridge"
+MAX_MESSAGE = 4096  # characters of one message
+MAX_QUERY = 2000
+KEYS = ("space", "reset", "step", "back")
+_FIELDS: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "boot": {"query": str, "width": (int, float), "height": (int, float)},
+    "ready": {"open": str},
+    "key": {"key": str},
+}
+
+
+@dataclass(frozen=True)
+class Message:
+    kind: str
+    fields: dict[str, Any] = field(default_factory=dict)
+
+
+def parse(text: object) -> Message | None:
+    """A bridge message, or None for anything that is not a well-formed one."""
+    if not isinstance(text, str) or not text or len(text) > MAX_MESSAGE:
+        return None
+    try:
+        data = json.loads(text)
+    except (ValueError, RecursionError):
+        return None
+    if not isinstance(data, dict) or not isinstance(data.get("kind"), str):
+        return None
+    spec = _FIELDS.get(data["kind"])
+    if spec is None:
+        return None
+    fields = {}
+    for name, kinds in spec.items():
+        value = data.get(name)
+        if value is None and name in ("width", "height"):
+            continue  # optional
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            return None
+        if isinstance(value, float) and not math.isfinite(value):
+            return None
+        fields[name] = value
+    if data["kind"] == "boot" and len(fields["query"]) > MAX_QUERY:
+        return None
+    if data["kind"] == "ready" and not (fields["open"].isdigit() and len(fields["open"]) < 10):
+        return None
+    if data["kind"] == "key" and fields["key"] not in KEYS:
+        return None
+    return Message(data["kind"], fields)
+
+
+def query_lesson(query: str, known: Iterable[str]) -> str | None:
+    """The lesson a page address asks for (``lesson=ID``), if it is one of ``known``."""
+    try:
+        values = parse_qs(query[:MAX_QUERY], max_num_fields=32)
+    except ValueError:
+        return None
+    wanted = values.get("lesson", [None])[0]
+    return wanted if wanted in set(known) else None
+
+
+def state_html(open_n: int, started: bool, query: str, log_sliders: Iterable[str]) -> str:
+    attrs = {"data-open": str(open_n), "data-started": str(open_n) if started else "",
+             "data-query": query, "data-log-sliders": json.dumps(list(log_sliders))}
+    body = " ".join(f'{k}="{html.escape(v, quote=True)}"' for k, v in attrs.items())
+    return f'<div class="cbf-state" {body}></div>'
+
+
+@dataclass
+class PageActions:
+    """What the page's messages do; the session provides these."""
+
+    lessons: Collection[str]  # the lesson ids a page address may name
+    open_lesson: Callable[[str], None]
+    ready: Callable[[str], None]  # the text of this opening has rendered
+    keys: Mapping[str, Callable[[], None]]  # one action per name in KEYS
+
+
+class PageBridge:
+    """The hidden input and the hidden state element of one tab. Messages arrive on
+    viser's thread pool; each well-formed one becomes a call of ``actions``."""
+
+    def __init__(self, gui: viser.GuiApi, actions: PageActions) -> None:
+        self.actions = actions
+        self.ignored = 0  # malformed messages (tests, diagnostics)
+        self.input = gui.add_text(LABEL, "", order=1000, hint="used by the page script")
+        self.state = gui.add_html(state_html(0, False, "", ()), order=1001)
+        self.input.on_update(self._edited)
+
+    def _edited(self, event: viser.GuiEvent) -> None:
+        if event.client is not None:  # not our own assignment: the page
+            self.receive(self.input.value)
+
+    def receive(self, text: object) -> bool:
+        """Act on one message as the page sent it; False (and nothing done) if malformed."""
+        message = parse(text)
+        if message is None:
+            self.ignored += 1
+            log.debug("ignored a malformed bridge message")
+            return False
+        fields, act = message.fields, self.actions
+        if message.kind == "boot":
+            wanted = query_lesson(fields["query"], act.lessons)
+            if wanted is not None:
+                act.open_lesson(wanted)
+        elif message.kind == "ready":
+            act.ready(fields["open"])
+        else:
+            act.keys[fields["key"]]()
+        return True
+
+    def show(self, open_n: int, started: bool, query: str, log_sliders: Iterable[str]) -> None:
+        self.state.content = state_html(open_n, started, query, log_sliders)

@@ -1,0 +1,91 @@
+"""What one frame of a tab sends: the scene if it changed, then the widgets that are due.
+
+Each kind of widget refresh has its own clock (``widgets/cadence.py``): the clock and the
+timeline ten times a second, the charts on a byte budget, the HTML read-outs five times a
+second. While a run is recomputed after an edit, the scene and the charts are redrawn only
+every ``BUSY_PERIOD`` (the frames' time goes to the recompute; the clock says what happens).
+Everything one frame sends leaves in one atomic batch. Called under the session lock.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import viser
+
+from lessons.core.lesson import Comparison, Lesson
+from lessons.core.scene import Scene
+
+from .playback import Playback
+from .scene.view import SceneView
+from .widgets.cadence import Cadence
+from .widgets.panels import LessonPanels
+from .widgets.shell import Shell
+
+BUSY_PERIOD = 0.3
+
+
+def phase(pb: Playback) -> str | None:
+    """What the clock says besides running/paused/finished: the tab waits for its page, or
+    recomputes its run after an edit."""
+    if pb.waiting:
+        return "loading"
+    if pb.recomputing and pb.seeking is not None:
+        return "recomputing"
+    return None
+
+
+class FrameDrawer:
+    """Draws frames for one tab."""
+
+    def __init__(self, client: viser.ClientHandle, view: SceneView, shell: Shell) -> None:
+        self.client = client
+        self.view = view
+        self.shell = shell
+        self.cadence = Cadence()
+        self._next_busy = 0.0
+
+    def draw(self, lesson: Lesson, pb: Playback, panels: LessonPanels,
+             comparison: list[Comparison] | None, force: bool = False) -> None:
+        now = time.monotonic()
+
+        def scene() -> Scene:
+            return lesson.scene(comparison=comparison)
+
+        busy = phase(pb) == "recomputing" and not force
+        if busy and now < self._next_busy:
+            with self._atomic():
+                self._clock(lesson, pb, panels, now, force)
+            return
+        self._next_busy = now + BUSY_PERIOD
+        with self._atomic():
+            drawn = self.view.draw(scene, throttle=pb.playing and not force, force=force)
+            if drawn is not None:
+                panels.scene_drawn(drawn)
+                self.cadence.redrawn(now)
+            self._clock(lesson, pb, panels, now, force)
+            if self.cadence.plots_due(now, force):
+                self.cadence.plots_sent(now, panels.show_run(lesson, comparison))
+            if self.cadence.text_due(now, force):
+                panels.show_text(lesson, self.view.legend, stale=phase(pb) == "recomputing")
+
+    def _clock(self, lesson: Lesson, pb: Playback, panels: LessonPanels, now: float,
+               force: bool) -> None:
+        self.shell.show_playing(pb.playing, lesson.done)  # only a changed label is sent
+        if self.cadence.clock_due(now, force):
+            self.shell.show_clock(lesson.t, float(lesson.duration), pb.playing, pb.lagging,
+                                  pb.seeking, phase(pb))
+            if pb.seeking is None:
+                panels.follow(lesson.t)
+
+    @contextlib.contextmanager
+    def _atomic(self) -> Iterator[None]:
+        """One frame's messages leave together: the client applies them at once, and the
+        server wakes its event loop once per frame instead of once per message (that wake-up
+        was half the cost of moving three robots)."""
+        atomic: Callable[[], Any] | None = getattr(self.client, "atomic", None)
+        with atomic() if atomic is not None else contextlib.nullcontext():
+            yield

@@ -1,0 +1,115 @@
+"""What one tab costs the network: kB/s received by a headless protocol tab, per lesson,
+while it plays and while it is paused.
+
+    python bench/tab_bytes.py [LESSON ...] [--seconds 8] [--duration 30]
+
+Starts ``cbf-lab``'s UI server in a process of its own, opens one ``ViserTab``
+(``bench/viser_client.py``) per lesson in turn, picks the lesson in the Lesson dropdown, sets
+its duration long enough to keep playing (lesson 5 plays its whole recording), lets it settle
+(first scene, comparison runs), then counts the bytes received over ``--seconds`` of playing,
+and again after pressing Pause. Target (issue 12): <= 150 kB/s per playing tab, every lesson;
+a paused tab about nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.viser_client import ViserTab  # noqa: E402
+
+SETTLE_S = 3.0
+
+
+def start_server() -> tuple[subprocess.Popen, int]:
+    code = ("import time; from app.ui.server import build_server; s = build_server(port=0); "
+            "print('PORT', s.get_port(), flush=True); time.sleep(86400)")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    for line in proc.stdout:  # viser prints a banner first
+        if line.startswith("PORT "):
+            return proc, int(line.split()[1])
+    raise RuntimeError("the UI server did not start")
+
+
+def clock(tab: ViserTab) -> float:
+    text = tab.html('class="cbf-t"') or ""
+    m = re.search(r"t = ([0-9.]+) s", text)
+    return float(m.group(1)) if m else float("nan")
+
+
+async def press_play(tab: ViserTab) -> None:
+    """The transport button, whatever it is labelled now (Play, Pause, Play again)."""
+    for g in tab.gui.values():
+        if g.type == "GuiButtonMessage" and g.props.get("label") in ("Play", "Pause",
+                                                                      "Play again"):
+            await tab.send({"type": "GuiUpdateMessage", "uuid": g.uuid,
+                            "updates": {"value": True}})
+            return
+    raise KeyError("no transport button")
+
+
+async def measure(port: int, lesson_id: str, seconds: float, duration: float
+                  ) -> tuple[float, float, float]:
+    """(playing kB/s, paused kB/s, simulated seconds per wall second while playing)."""
+    import lessons
+
+    cls = lessons.REGISTRY[lesson_id]
+    url = f"ws://127.0.0.1:{port}"
+    tab = ViserTab(url, origin=f"http://127.0.0.1:{port}")
+    await tab.open()
+    await tab.wait_for("Lesson")
+    if tab.find("Lesson").value != cls.title:
+        await tab.set("Lesson", cls.title)
+        await asyncio.sleep(1.0)
+    if lesson_id != "human-replay":
+        label = "duration [s]"
+        await tab.wait_for(label, timeout=30)
+        await tab.set(label, float(duration))
+    await asyncio.sleep(SETTLE_S)
+    b0, c0, w0 = tab.received_bytes, clock(tab), time.monotonic()
+    await asyncio.sleep(seconds)
+    b1, c1, w1 = tab.received_bytes, clock(tab), time.monotonic()
+    playing = (b1 - b0) / (w1 - w0) / 1e3
+    speed = (c1 - c0) / (w1 - w0)
+    await press_play(tab)  # the transport button: pauses a playing run
+    await asyncio.sleep(1.0)
+    b2, w2 = tab.received_bytes, time.monotonic()
+    await asyncio.sleep(seconds / 2)
+    paused = (tab.received_bytes - b2) / (time.monotonic() - w2) / 1e3
+    await tab.close()
+    return playing, paused, speed
+
+
+def main() -> None:
+    import lessons
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("lessons", nargs="*", default=list(lessons.REGISTRY))
+    ap.add_argument("--seconds", type=float, default=8.0)
+    ap.add_argument("--duration", type=float, default=30.0)
+    args = ap.parse_args()
+    proc, port = start_server()
+    try:
+        print(f"{'lesson':<14} {'playing kB/s':>13} {'paused kB/s':>12} {'sim speed':>10}")
+        for lid in args.lessons:
+            playing, paused, speed = asyncio.run(measure(port, lid, args.seconds,
+                                                         args.duration))
+            print(f"{lid:<14} {playing:>13.1f} {paused:>12.2f} {speed:>9.2f}×", flush=True)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+if __name__ == "__main__":
+    main()
