@@ -64,25 +64,28 @@ class Disk2D(Lesson):
         Param("gamma", 1.0, "CBF gain: smaller keeps a wider berth", "1/s", min=0.01,
               max=200.0, label="γ"),
         Param("obstacle", (1.0, 1.0), "obstacle center x_obs", "m", kind="vector", size=2,
-              min=-5.0, max=5.0),
-        Param("radius", 0.3, "obstacle radius R", "m", min=0.01, max=3.0),
+              min=-5.0, max=5.0, label="x_obs"),
+        Param("radius", 0.3, "obstacle radius R", "m", min=0.01, max=3.0, label="R"),
         Param("target", (2.0, 2.5), "target x_tgt of the P controller", "m", kind="vector",
-              size=2, min=-5.0, max=5.0),
-        Param("k", 2.5, "P gain K of u_des = K (x_tgt - x)", "1/s", min=0.0, max=50.0),
+              size=2, min=-5.0, max=5.0, label="x_tgt"),
+        Param("k", 2.5, "P gain K of u_des = K (x_tgt - x)", "1/s", min=0.0, max=50.0,
+              label="K"),
         Param("x0", (0.0, 0.0), "initial position", "m", kind="vector", size=2, min=-5.0,
-              max=5.0, resets=True),
+              max=5.0, resets=True, label="x₀"),
         Param("u_max", 1.0, "velocity bound per axis", "m/s", min=0.01, max=20.0),
         Param("barrier", "squared", "barrier form: squared (eq. 6) or plain distance",
               kind="choice", choices=("squared", "distance")),
-        Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS),
+        Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS,
+              label="α"),
         Param("dt", 0.001, "integration step (forward Euler)", "s", min=1e-4, max=0.05,
               resets=True),
         Param("duration", 8.0, "simulated time", "s", min=0.01, max=120.0, resets=True),
     )
     plots = (
-        Plot("barrier h", ("h",), "m² or m"),
-        Plot("surface distance", ("dist",), "m"),
-        Plot("input", ("u_des_x", "u_des_y", "u_x", "u_y"), "m/s"),
+        Plot("barrier h", ("h",), "m² or m", symlog=0.01),
+        Plot("surface distance", ("dist",), "m", symlog=0.01),
+        Plot("input", ("u_des_x", "u_des_y", "u_x", "u_y"), "m/s",
+             colors=(ORANGE, (170, 90, 10), BLUE, (20, 60, 140))),  # the arrows' colours
     )
     compare_values = (0.5, 1.0, 5.0, 20.0)
     compare_signal = "h"  # Figure 5 for several γ

@@ -95,13 +95,14 @@ class EnergyCBF(Lesson):
         Param("gamma_e", 1500.0, "energy barrier scale γ_e", "J/m²", min=1.0, max=1e5,
               label="γ_e"),
         Param("k_vel", (20.0, 40.0, 15.0, 4.0, 4.0, 4.0), "velocity-loop gains K_vel",
-              "N·m·s/rad", kind="vector", size=6, min=0.5, max=2000.0),
-        Param("gravity_compensation", True, "embedded controller adds G(q)", kind="bool"),
+              "N·m·s/rad", kind="vector", size=6, min=0.5, max=2000.0, label="K_vel"),
+        Param("gravity_compensation", True, "embedded controller adds G(q)", kind="bool",
+              label="gravity comp."),
         *WRIST_SCENE,
         Param("qdot_des", (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), "nominal joint velocity", "rad/s",
-              kind="vector", size=6, min=-3.0, max=3.0),
+              kind="vector", size=6, min=-3.0, max=3.0, label="q̇_des"),
         Param("qdot_max", 1.0, "bound on the kinematic filter's command", "rad/s", min=0.05,
-              max=5.0),
+              max=5.0, label="q̇_max"),
         Param("cmd_max", 100.0, "bound on the energy filter's command; with K_vel it caps the "
               "torque the filter may ask for", "rad/s", min=1.0, max=1000.0),
         Param("ghosts", True, "also simulate the other two modes as ghosts", kind="bool",
@@ -111,8 +112,9 @@ class EnergyCBF(Lesson):
         Param("duration", 3.0, "simulated time", "s", min=0.01, max=30.0, resets=True),
     )
     plots = (
-        Plot("h(q) per mode (Figs. 8-9)", ("h_none", "h_kinematic", "h_energy"), "m²"),
-        Plot("energy barrier h_D", ("h_D",), "J"),
+        Plot("h(q) per mode (Figs. 8-9)", ("h_none", "h_kinematic", "h_energy"), "m²",
+             colors=tuple(MODE_COLORS[m] for m in MODES), symlog=1e-3),
+        Plot("energy barrier h_D", ("h_D",), "J", symlog=0.1),
         Plot("kinetic energy", ("kinetic",), "J"),
         Plot("velocity tracking error", ("track_err",), "rad/s"),
         Plot("QP time", ("filter_us", "filter_us_median"), "µs"),
@@ -260,7 +262,7 @@ class EnergyCBF(Lesson):
                              urdf=URDF_PATH, q=sim.q.copy(), label=m))
             els.append(Sphere(f"wrist_{m}", MODE_COLORS[m] if not solid else GREEN,
                               opacity=0.45 if solid else 0.25, center=sim.p_wrist.copy(),
-                              radius=max(p["wrist_radius"], 0.005)))
+                              radius=max(p["wrist_radius"], 0.005), alarm=sim.h < 0))
         els += comparison_trails(comparison)
         return Scene(els, view="3d", center=(0.2, 0.3, 0.35), extent=1.6)
 

@@ -36,6 +36,7 @@ from .core.scene import (
     Robot,
     Scene,
     Sphere,
+    carried_box,
     comparison_trails,
 )
 from .perception import ObstacleEstimator
@@ -91,22 +92,23 @@ class HumanReplay(Lesson):
     PARAMS = (
         Param("gamma", 3.0, "CBF gain γ", "1/s", min=0.05, max=100.0, label="γ"),
         Param("a_max", 6.0, "braking acceleration a_max assumed in h(d, ḋ)", "m/s²",
-              min=0.1, max=30.0),
+              min=0.1, max=30.0, label="a_max"),
         Param("delay", 0.1, "actuation delay τ between command and motion", "s", min=0.0,
-              max=0.3, resets=True),
+              max=0.3, resets=True, label="τ"),
         Param("predictor", True, "compensate the delay with a predictor", kind="bool"),
         Param("savgol_window", 11, "Savitzky-Golay window (odd)", "samples", kind="int",
-              min=3, max=51, resets=True),
+              min=3, max=51, resets=True, label="SG window"),
         Param("savgol_order", 2, "Savitzky-Golay polynomial order", kind="int", min=1, max=5,
-              resets=True),
+              resets=True, label="SG order"),
         Param("differentiator", "savgol", "obstacle velocity/acceleration estimate",
               kind="choice", choices=("savgol", "finite-difference"), resets=True),
         Param("safety_radius", 0.1, "margin added to every control point's radius", "m",
-              min=0.0, max=0.5),
+              min=0.0, max=0.5, label="safety radius"),
         Param("margin", 0.05, "extra clearance the filter keeps for estimation and prediction "
               "error (scoring uses the safety radius only)", "m", min=0.0, max=0.2),
-        Param("qdot_max", 3.0, "joint velocity bound", "rad/s", min=0.1, max=3.2),
-        Param("qddot_max", 30.0, "joint acceleration bound", "rad/s²", min=0.5, max=50.0),
+        Param("qdot_max", 3.0, "joint velocity bound", "rad/s", min=0.1, max=3.2, label="q̇_max"),
+        Param("qddot_max", 30.0, "joint acceleration bound", "rad/s²", min=0.5, max=50.0,
+              label="q̈_max"),
         Param("recording", recordings.DEFAULT, "the obstacle's recording: a shipped one, or "
               "one you upload (CSV with columns t,x,y,z in metres, robot base frame)",
               kind="recording",
@@ -114,17 +116,18 @@ class HumanReplay(Lesson):
         Param("speed", 1.0, "replay speed of the recording", "×", min=0.25, max=2.0,
               resets=True),
         Param("line_half_length", 0.3, "half length of the nominal line along y", "m",
-              min=0.0, max=0.4),
+              min=0.0, max=0.4, label="line half-length"),
         Param("line_period", 6.0, "period of the back-and-forth motion", "s", min=1.0,
-              max=30.0),
+              max=30.0, label="line period"),
         Param("dt", 0.004, "control period", "s", min=0.001, max=0.01, resets=True),
         Param("duration", 0.0, "simulated time; 0 (the default) replays the whole recording",
               "s", min=0.0, max=1200.0, resets=True),
     )
     plots = (
-        Plot("CBF h (Fig. 13)", ("h_min", "h_filter"), "m"),
-        Plot("minimum distance", ("d_min",), "m"),
-        Plot("end effector y: nominal, commanded, actual", ("ee_ref_y", "ee_cmd_y", "ee_y"), "m"),
+        Plot("CBF h (Fig. 13)", ("h_min", "h_filter"), "m", symlog=0.01),
+        Plot("minimum distance", ("d_min",), "m", symlog=0.01),
+        Plot("end effector y: nominal, commanded, actual", ("ee_ref_y", "ee_cmd_y", "ee_y"), "m",
+             colors=(BLACK, BLUE, PALETTE[1])),  # the scene's paths
     )
     compare_values = (1.0, 3.0, 10.0)
     compare_signal = "h_min"  # Figure 13: h over time for several γ
@@ -317,12 +320,13 @@ class HumanReplay(Lesson):
             Points("control_points", BLUE, points=P, size=0.04, colors=colors),
             Sphere("box_corner", ORANGE, center=p_true.copy(), radius=0.03,
                    label="tracked box corner"),
-            Sphere("box", ORANGE, opacity=0.25, center=p_true + np.array([-0.1, 0.1, -0.1]),
-                   radius=0.14),
-            Polyline("obstacle_path", LIGHT_BLUE, points=seen[-3000:], width=1.5, dashed=True),
-            Polyline("ee_nominal", BLACK, points=self._path("ee_ref"), width=1.5),
-            Polyline("ee_commanded", BLUE, points=self._path("ee_cmd"), width=2.5),
-            Polyline("ee_actual", PALETTE[1], points=self._path("ee"), width=2.0, dashed=True),
+            carried_box("person", p_true, label="person carrying a 30 × 20 × 20 cm box"),
+            Polyline("obstacle_path", LIGHT_BLUE, points=seen, width=1.5, dashed=True,
+                     trail=True),
+            Polyline("ee_nominal", BLACK, points=self._path("ee_ref"), width=1.5, trail=True),
+            Polyline("ee_commanded", BLUE, points=self._path("ee_cmd"), width=2.5, trail=True),
+            Polyline("ee_actual", PALETTE[1], points=self._path("ee"), width=2.0, dashed=True,
+                     trail=True),
             Point("ee_now", PALETTE[1], position=self._path("ee")[-1] if len(self.history)
                   else P[-1], size=0.02),
         ]

@@ -57,12 +57,12 @@ JOINTS = range(1, 7)
 # The article's wrist scene, shared by lessons 3 and 4 (the companion code's defaults).
 WRIST_SCENE = (
     Param("obstacle", (0.0, 0.55, 0.55), "obstacle center p_obs", "m", kind="vector",
-          size=3, min=-1.5, max=1.5),
-    Param("obstacle_radius", 0.1, "obstacle radius R", "m", min=0.01, max=0.5),
+          size=3, min=-1.5, max=1.5, label="p_obs"),
+    Param("obstacle_radius", 0.1, "obstacle radius R", "m", min=0.01, max=0.5, label="R"),
     Param("wrist_radius", 0.1, "safety radius R_w around the wrist center", "m",
-          min=0.0, max=0.5),
+          min=0.0, max=0.5, label="R_w"),
     Param("q0", (0.0,) * 6, "initial joint angles", "rad", kind="vector", size=6,
-          min=-math.pi, max=math.pi, resets=True),
+          min=-math.pi, max=math.pi, resets=True, label="q₀"),
 )
 
 
@@ -78,22 +78,24 @@ class PumaWrist(Lesson):
         Param("nominal", "joint", "nominal motion: constant joint velocity, or a wrist target",
               kind="choice", choices=("joint", "target")),
         Param("qdot_des", (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), "desired joint velocity (joint mode)",
-              "rad/s", kind="vector", size=6, min=-3.0, max=3.0),
+              "rad/s", kind="vector", size=6, min=-3.0, max=3.0, label="q̇_des"),
         Param("target", (0.3, 0.45, 0.3), "wrist target (target mode)", "m", kind="vector",
               size=3, min=-1.5, max=1.5),
         Param("k_target", 2.0, "resolved-rate gain toward the target", "1/s", min=0.0,
               max=20.0),
-        Param("qdot_max", 1.0, "joint velocity bound, every joint", "rad/s", min=0.05, max=5.0),
-        Param("filter_on", True, "apply the safety filter", kind="bool"),
-        Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS),
+        Param("qdot_max", 1.0, "joint velocity bound, every joint", "rad/s", min=0.05, max=5.0,
+              label="q̇_max"),
+        Param("filter_on", True, "apply the safety filter", kind="bool", label="filter on"),
+        Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS,
+              label="α"),
         Param("dt", 0.001, "integration step (forward Euler)", "s", min=1e-4, max=0.02,
               resets=True),
         Param("duration", 3.0, "simulated time", "s", min=0.01, max=60.0, resets=True),
     )
     plots = (
         Plot("joint velocities (Fig. 7)", ("qdot_des1", "u1", "u2", "u3"), "rad/s"),
-        Plot("barrier h", ("h",), "m²"),
-        Plot("surface gap", ("gap_mm",), "mm"),
+        Plot("barrier h", ("h",), "m²", symlog=1e-3),
+        Plot("surface gap", ("gap_mm",), "mm", symlog=1.0),
     )
     compare_values = (1.0, 5.0, 20.0)
     compare_signal = "h"
@@ -162,7 +164,7 @@ class PumaWrist(Lesson):
         els = [
             Robot("puma", (200, 200, 210), urdf=URDF_PATH, q=self.q.copy()),
             Sphere("wrist_sphere", GREEN, opacity=0.45, center=self.p_wrist.copy(),
-                   radius=max(p["wrist_radius"], 0.005)),
+                   radius=max(p["wrist_radius"], 0.005), alarm=self.row().h < 0),
             Sphere("obstacle", RED, opacity=0.85, center=self.p_obs.copy(),
                    radius=p["obstacle_radius"], drag="obstacle", drag_axes=(True, True, True),
                    label="obstacle (drag)"),
