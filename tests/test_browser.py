@@ -1,6 +1,8 @@
-"""The real UI in headless Chromium: navigate, move the γ slider, see the plot change; the 3-D
-lessons render their robots, the obstacle drags with the mouse, the timeline and the sweep
-work from the page.
+"""The real UI in headless Chromium: navigate, move the γ slider, see the plot change without
+pressing Play; the 3-D lessons render their robots, the obstacle drags with the mouse and the
+recomputed path avoids it, a collision turns the wrist sphere red, lesson 5 shows the person
+and the box, the timeline, the sweep and uploads work from the page; a tab starts once its
+page has rendered.
 
 Uses the system Chromium (never ``playwright install``). Without it the tests are skipped,
 except on CI (``CI=true``), where a missing browser is a failure.
@@ -21,7 +23,6 @@ import pytest
 import lessons
 from app.ui.scene.renderer import ROOT
 from app.ui.server import build_server, sessions_of, stop_server
-from app.ui.widgets.page import dom_id
 from lessons.energy_cbf import EnergyCBF
 
 pytestmark = pytest.mark.browser
@@ -58,8 +59,8 @@ def open_app(browser):
     first) and one page connected to it; returns (page, session)."""
     made: list[tuple[object, object]] = []
 
-    def open_(lesson_id: str | None = None):
-        server = build_server(port=0, lesson_id=lesson_id)
+    def open_(lesson_id: str | None = None, **server_options):
+        server = build_server(port=0, lesson_id=lesson_id, **server_options)
         page = browser.new_page(viewport={"width": 1600, "height": 1000})
         made.append((page, server))
         page.goto(f"http://127.0.0.1:{server.get_port()}")
@@ -137,7 +138,7 @@ def _changed_share(a: bytes, b: bytes) -> float:
     return float((np.abs(x - y).sum(axis=2) > 30).mean())
 
 
-def test_disk_2d_gamma_slider_changes_the_run_and_its_plot(app):
+def test_an_edit_after_the_finished_run_changes_the_drawn_result(app):
     page, session = app
     title = lessons.REGISTRY["disk-2d"].title
     page.locator(f'[id="{_uuid(session.shell.nav)}"]').click()
@@ -170,14 +171,14 @@ def test_disk_2d_gamma_slider_changes_the_run_and_its_plot(app):
     number_box = page.locator(f'[id="{_uuid(session.panels.controls["gamma"].handle)}"]')
     _wait(lambda: float(number_box.input_value()) == gamma_after, what="the γ box to follow")
 
-    first_run = session.lesson.history
-    page.get_by_role("button", name="Play again").click()
-    _wait(lambda: session.lesson.history is not first_run, what="the new run to start")
-    _wait(lambda: session.lesson.done, what="the second run to finish")
-    time.sleep(0.4)
+    # The finished run is recomputed with the new γ at once: no Play needed.
+    _wait(lambda: session.lesson.done and session.playback.seeking is None,
+          what="the recomputed run")
+    time.sleep(0.8)  # its last chart push reaches the browser
     after = chart.screenshot()
     assert session.lesson.p["gamma"] == gamma_after and gamma_after > gamma_before
-    assert after != before, "the barrier plot did not change with γ"
+    assert after != before, "the barrier plot did not follow the edit"
+    assert page.get_by_role("button", name="Play again").is_visible()  # still finished
     _save(page, "browser-disk-2d.png")
     assert not session.notifier.errors
 
@@ -199,19 +200,22 @@ _BOX_VISIBLE = """id => {
 
 
 def test_log_slider_hides_only_its_index_box(app):
-    """The one viser workaround (``widgets/page.py``): viser shows a number box beside every
-    slider; beside a logarithmic slider it would show a ladder index, so it is hidden there
-    and kept for linear sliders. Fails when viser changes how it renders a slider."""
+    """viser shows a number box beside every slider; beside a logarithmic slider it would show
+    a ladder index, so the page script hides it there (``.cbf-state``'s ``data-log-sliders``)
+    and keeps it for linear sliders. Fails when viser changes how it renders a slider."""
     page, session = app
     controls = session.panels.controls
     log_slider, linear_slider = controls["gamma"].slider, controls["p_min"].handle
     for slider in (log_slider, linear_slider):
-        page.locator(f'[id="{dom_id(slider)}"] [role=slider]').wait_for(state="attached")
-    assert page.evaluate(_BOX_VISIBLE, dom_id(linear_slider)) is True
-    assert page.evaluate(_BOX_VISIBLE, dom_id(log_slider)) is False
+        page.locator(f'[id="{_uuid(slider)}"] [role=slider]').wait_for(state="attached")
+    _wait(lambda: page.evaluate(_BOX_VISIBLE, _uuid(log_slider)) is False,
+          what="the log slider's index box to be hidden")
+    assert page.evaluate(_BOX_VISIBLE, _uuid(linear_slider)) is True
+    assert page.locator(f'[id="{_uuid(log_slider)}"] [role=slider]').get_attribute(
+        "aria-label") == log_slider.label  # its label stays for screen readers
 
 
-def test_puma_wrist_robot_renders_and_the_obstacle_drags_in_3d(open_app):
+def test_a_drag_after_the_run_gives_a_path_that_avoids_the_moved_sphere(open_app):
     page, session = open_app("puma-wrist")
     robot = session.view.renderer._robots.get(f"{ROOT}/puma")
     assert robot is not None and len(robot.meshes) > 10  # links as viser meshes
@@ -240,10 +244,20 @@ def test_puma_wrist_robot_renders_and_the_obstacle_drags_in_3d(open_app):
     page.mouse.up()
     _wait(lambda: not np.allclose(session.lesson.p["obstacle"], start), what="the drag")
     assert np.linalg.norm(np.asarray(session.lesson.p["obstacle"]) - start) > 0.03
-    page.get_by_role("button", name="Play again").click()
-    _wait(lambda: session.lesson.k > 0 and session.lesson.done, what="the rerun")
-    assert session.lesson.metrics()["h_min"] != pytest.approx(h_min, rel=1e-3)
-    time.sleep(0.4)
+    # The run was over: it is recomputed with the moved obstacle, without pressing Play.
+    _wait(lambda: session.lesson.done and session.playback.seeking is None
+          and not session.view.renderer.drags.dragging("obstacle"), what="the recompute")
+    time.sleep(0.6)
+    with session.lock:
+        session.redraw()
+        moved = np.asarray(session.lesson.p["obstacle"], float)
+        assert session.lesson.metrics()["h_min"] != pytest.approx(h_min, rel=1e-3)
+        trail = session.view.renderer._trails[f"{ROOT}/wrist_path"]
+        drawn = np.concatenate([c.handle.points.reshape(-1, 3) for c in trail.chunks]
+                               + [trail.tail.points.reshape(-1, 3)])
+    r = session.lesson.p["obstacle_radius"] + session.lesson.p["wrist_radius"]
+    assert np.linalg.norm(drawn - moved, axis=1).min() > r - 0.01, \
+        "the drawn wrist path crosses the moved obstacle"
     _save(page, "browser-puma-wrist.png")
     assert not session.notifier.errors
 
@@ -297,3 +311,107 @@ def test_human_replay_renders_the_cobot_and_the_timeline_seeks(open_app):
     _wait(lambda: session.lesson.history is not before, what="the seek back to 0")
     assert session.lesson.t < t_before
     assert not session.notifier.errors
+
+
+def _pixel(png: bytes, x: float, y: float, r: int = 2) -> np.ndarray:
+    """The median colour of a small square of a PNG screenshot around (x, y)."""
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), float)
+    xi, yi = int(round(x)), int(round(y))
+    return np.median(img[yi - r:yi + r + 1, xi - r:xi + r + 1].reshape(-1, 3), axis=0)
+
+
+def _wrist_pixel(page, session) -> np.ndarray:
+    """The colour of the wrist sphere on screen, at a point of it away from the obstacle."""
+    with session.lock:
+        session.redraw()
+        p_w = np.asarray(session.lesson.p_wrist, float)
+        p_o = np.asarray(session.lesson.p["obstacle"], float)
+        r_w = session.lesson.p["wrist_radius"]
+    away = (p_w - p_o) / np.linalg.norm(p_w - p_o)
+    time.sleep(0.8)  # the frame reaches the browser and is painted
+    box = _scene_box(page)
+    x, y = _project(session.client.camera, p_w + 0.75 * r_w * away, box)
+    return _pixel(page.screenshot(clip=box), x - box["x"], y - box["y"])
+
+
+def test_the_wrist_sphere_turns_red_in_3d_while_it_collides(open_app):
+    page, session = open_app("puma-wrist")
+    session.panels.compare.value = False
+    session.panels.controls["filter_on"].handle.value = False  # the collision it prevents
+    with session.lock:
+        session.playback.start()
+        session.set_speed(4.0)
+    _wait(lambda: session.lesson.done and session.playback.seeking is None, what="the run")
+    with session.lock:
+        h = session.lesson.history["h"]
+        assert h.min() < 0
+        session.seek(float(session.lesson.history["t"][int(np.argmin(h))]))
+    _wait(lambda: session.playback.seeking is None, what="the seek to the deepest point")
+    red = _wrist_pixel(page, session)
+    _save(page, "browser-puma-collision.png")
+    with session.lock:
+        session.seek(0.0)
+    _wait(lambda: session.playback.seeking is None, what="the seek to the start")
+    green = _wrist_pixel(page, session)
+    assert red[0] > red[1] + 40, f"the colliding wrist sphere is not red on screen: {red}"
+    assert green[1] > green[0] + 10, f"the clear wrist sphere is not green: {green}"
+    assert page.get_by_text("h < 0: collision").count() == 0  # the mark went with it
+
+
+def test_lesson_5_shows_the_person_carrying_the_box(open_app):
+    page, session = open_app("human-replay")
+    session.panels.compare.value = False  # its comparison is 90 s of simulation
+    with session.lock:
+        session.playback.pause()
+        session.seek(12.0)  # the box is close to the robot
+    _wait(lambda: session.playback.seeking is None, timeout=60, what="the seek to 12 s")
+    with session.lock:
+        assert not session.playback.playing and session.lesson.t == pytest.approx(12.0, abs=0.01)
+        session.redraw()
+        nodes = session.view.renderer._nodes
+        person, box = nodes[f"{ROOT}/person"].handle, nodes[f"{ROOT}/person/box"].handle
+    time.sleep(1.0)
+    scene = _scene_box(page)
+    shown = page.screenshot(clip=scene)
+    box.visible = False
+    time.sleep(0.8)
+    no_box = page.screenshot(clip=scene)
+    person.visible = False
+    time.sleep(0.8)
+    nobody = page.screenshot(clip=scene)
+    person.visible = box.visible = True
+    assert _changed_share(shown, no_box) > 0.002, "the box is not visible"
+    assert _changed_share(no_box, nobody) > 0.01, "the person is not visible"
+    time.sleep(0.8)
+    _save(page, "browser-human-replay-person.png")
+    assert not session.notifier.errors
+
+
+def test_choosing_the_same_file_again_uploads_it_again(open_app, tmp_path):
+    page, session = open_app("human-replay")
+    session.panels.compare.value = False
+    bad = tmp_path / "mine.csv"
+    bad.write_text("t,x,y,z\n0,1,2\n")
+    file_input = page.locator("input[type=file]").first
+    refusals = lambda: sum("mine.csv refused" in t for t, _ in session.notifier.notifications)  # noqa: E731
+    file_input.set_input_files(str(bad))
+    _wait(lambda: refusals() == 1, what="the first refusal")
+    page.get_by_role("dialog").get_by_role("button", name="Close").click()
+    # the page script clears the input, so the browser fires "change" for the same file
+    _wait(lambda: file_input.input_value() == "", what="the file input to be cleared")
+    file_input.set_input_files(str(bad))
+    _wait(lambda: refusals() == 2, what="the second refusal")
+    assert session.lesson.p["recording"] == "box_carry.csv"
+
+
+def test_a_tab_starts_playing_once_its_page_has_rendered(open_app):
+    page, session = open_app("disk-2d", start_after=120.0)  # only the page can start it
+    page.locator('.cbf-text[data-open]').first.wait_for(state="visible", timeout=20_000)
+    _wait(lambda: session.playback.playing, timeout=20, what="the page's ready")
+    with session.lock:
+        opened = session.opened
+    assert page.locator(".cbf-text").first.get_attribute("data-open") == str(opened)
+    assert page.locator(".cbf-state").first.get_attribute("data-started") == str(opened)
+    assert "lesson=disk-2d" in page.url
