@@ -6,9 +6,10 @@ while it plays and while it is paused.
 Starts ``cbf-lab``'s UI server in a process of its own, opens one ``ViserTab``
 (``bench/viser_client.py``) per lesson in turn, picks the lesson in the Lesson dropdown, sets
 its duration long enough to keep playing (lesson 5 plays its whole recording), lets it settle
-(first scene, comparison runs), then counts the bytes received over ``--seconds`` of playing,
-and again after pressing Pause. Target (issue 12): <= 150 kB/s per playing tab, every lesson;
-a paused tab about nothing.
+(first scene, the comparison runs arrive), then counts the bytes received over ``--seconds``
+of playing, and again after pressing Pause (with the comparison switched off, so no late
+comparison is counted as idle cost). Target (issue 12): <= 150 kB/s per playing tab, every
+lesson; a paused tab about nothing.
 """
 
 from __future__ import annotations
@@ -59,6 +60,18 @@ async def press_play(tab: ViserTab) -> None:
     raise KeyError("no transport button")
 
 
+async def comparison_shown(tab: ViserTab, timeout: float = 20.0) -> None:
+    """Wait (a while) until the comparison runs (whole runs in a worker process) have
+    arrived, so their one-off redraw is not counted as the cost of playing."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for g in tab.gui.values():
+            if (g.type == "GuiUplotMessage" and "for several" in str(g.props.get("title"))
+                    and g.props.get("visible")):
+                return
+        await asyncio.sleep(0.1)
+
+
 async def measure(port: int, lesson_id: str, seconds: float, duration: float
                   ) -> tuple[float, float, float]:
     """(playing kB/s, paused kB/s, simulated seconds per wall second while playing)."""
@@ -76,6 +89,9 @@ async def measure(port: int, lesson_id: str, seconds: float, duration: float
         label = "duration [s]"
         await tab.wait_for(label, timeout=30)
         await tab.set(label, float(duration))
+    await tab.ready()  # as the page script does once the lesson text has rendered
+    if cls.compare_signal:
+        await comparison_shown(tab)
     await asyncio.sleep(SETTLE_S)
     b0, c0, w0 = tab.received_bytes, clock(tab), time.monotonic()
     await asyncio.sleep(seconds)
@@ -83,7 +99,12 @@ async def measure(port: int, lesson_id: str, seconds: float, duration: float
     playing = (b1 - b0) / (w1 - w0) / 1e3
     speed = (c1 - c0) / (w1 - w0)
     await press_play(tab)  # the transport button: pauses a playing run
-    await asyncio.sleep(1.0)
+    compare = next((g for g in tab.gui.values() if g.type == "GuiCheckboxMessage"
+                    and str(g.props.get("label", "")).startswith("Compare")), None)
+    if compare is not None:  # no comparison may arrive while the idle cost is measured
+        await tab.send({"type": "GuiUpdateMessage", "uuid": compare.uuid,
+                        "updates": {"value": False}})
+    await asyncio.sleep(1.5)
     b2, w2 = tab.received_bytes, time.monotonic()
     await asyncio.sleep(seconds / 2)
     paused = (tab.received_bytes - b2) / (time.monotonic() - w2) / 1e3

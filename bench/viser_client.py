@@ -11,7 +11,9 @@ buffers]; client -> server frames are plain msgpack maps with a ``type`` key.
 from __future__ import annotations
 
 import asyncio
+import html
 import json
+import re
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -145,3 +147,22 @@ class ViserTab:
         """What the page script sends through the hidden ``cbf-bridge`` input."""
         self._bridge_n += 1
         await self.set("cbf-bridge", json.dumps({"n": self._bridge_n, "kind": kind, **fields}))
+
+    def state(self, attribute: str) -> str | None:
+        """An attribute of the session's hidden ``.cbf-state`` element (``data-open``, ...)."""
+        text = self.html('class="cbf-state"')
+        m = re.search(rf'{re.escape(attribute)}="([^"]*)"', text or "")
+        return html.unescape(m.group(1)) if m else None
+
+    async def ready(self, timeout: float = 15.0) -> str:
+        """Do what the page script does once the open lesson's text has rendered: send
+        ``ready`` for that opening, so the run starts now instead of after the server's
+        fallback timeout. Returns the opening's number."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            opened = self.state("data-open")
+            if opened and opened != "0" and self.find("cbf-bridge") is not None:
+                await self.bridge("ready", open=opened)
+                return opened
+            await asyncio.sleep(0.05)
+        raise TimeoutError(f"no lesson opened after {timeout} s")

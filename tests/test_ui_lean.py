@@ -154,7 +154,7 @@ def test_dashes_keep_their_phase_across_pieces():
 
 # -- what a tab receives ---------------------------------------------------------------------------
 def test_a_paused_tab_receives_about_nothing():
-    srv = build_server(port=0, lesson_id="disk-2d", start_after=0.0)
+    srv = build_server(port=0, lesson_id="disk-2d", start_after=60.0)
     port = srv.get_port()
 
     async def visit() -> tuple[int, int]:
@@ -162,6 +162,12 @@ def test_a_paused_tab_receives_about_nothing():
         await tab.open()
         await tab.wait_for("Lesson")
         session = sessions_of(srv).wait_for_one()
+        await tab.ready()  # through the bridge input, as the page script does
+        for _ in range(100):
+            if session.playback.playing:
+                break
+            await asyncio.sleep(0.05)
+        assert session.playback.playing and tab.state("data-started") == str(session.opened)
         with session.lock:
             session.panels.compare.value = False  # no comparison arriving mid-measurement
         await asyncio.sleep(1.0)

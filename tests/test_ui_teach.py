@@ -255,3 +255,48 @@ def test_an_upload_refused_for_its_length_names_the_parameter(make_session):
     title, message = s.notifier.notifications[-1]
     assert "short.csv" in title and message.startswith("duration:")
     assert s.lesson.p["recording"] == "box_carry.csv"
+
+
+def _xy_drawn(session) -> bool:
+    """Figure 12 shows its boundary and the live point."""
+    session.redraw()
+    x, boundary, _, now, _ = session.panels.xy.handles[0].data
+    return len(x) > 10 and np.isfinite(boundary).all() and np.isfinite(now).sum() == 1
+
+
+def test_figure_12_is_drawn_at_the_end_of_a_run_and_with_an_uploaded_recording(make_session):
+    s = make_session("human-replay")
+    s.panels.compare.value = False
+    s.apply({"duration": 2.0})
+    finish(s)
+    assert _xy_drawn(s)
+    rows = "\n".join(f"{i / 100:.2f},{1.5 - i / 400:.4f},0.1,0.5" for i in range(400))
+    assert s.upload("recording", "mine.csv", f"t,x,y,z\n{rows}\n".encode())
+    finish(s)  # the finished run is recomputed with the new recording, to its end
+    assert s.lesson.p["recording"].startswith("upload-") and s.lesson.done
+    assert _xy_drawn(s)
+
+
+@pytest.mark.parametrize("lo,hi,default", [(1.0, 1e5, 1500.0), (0.01, 2000.0, 20.0),
+                                           (1e-4, 0.05, 1e-3), (0.01, 200.0, 1.0)])
+def test_log_slider_tick_labels_are_few_and_short(lo, hi, default):
+    from app.ui.widgets.controls import MAX_MARKS, _decade_marks, log_ladder
+
+    ladder = log_ladder(lo, hi, default)
+    marks = _decade_marks(ladder)
+    assert 3 <= len(marks) <= MAX_MARKS and all(len(text) <= 5 for _, text in marks)
+    logs = np.log10([ladder[i] for i, _ in marks])
+    assert np.all(np.diff(logs) >= 0.45)  # labelled marks apart
+
+
+def test_parameters_show_symbols_and_units_not_raw_names():
+    """No long raw name (gravity_compensation) for the label column to break mid-word."""
+    import lessons
+    from app.ui.widgets.controls import label_for
+
+    for cls in lessons.REGISTRY.values():
+        for p in cls.PARAMS:
+            assert all(len(word) <= 14 for word in label_for(p).split()), label_for(p)
+    by_name = lessons.REGISTRY["energy-cbf"]().params.by_name
+    assert [by_name[n].display for n in ("obstacle_radius", "wrist_radius", "gamma_e")] == [
+        "R", "R_w", "γ_e"]

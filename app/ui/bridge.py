@@ -111,6 +111,7 @@ class PageActions:
 
     lessons: Collection[str]  # the lesson ids a page address may name
     open_lesson: Callable[[str], None]
+    fit: Callable[[float], None]  # the browser window is this many px wide
     ready: Callable[[str], None]  # the text of this opening has rendered
     keys: Mapping[str, Callable[[], None]]  # one action per name in KEYS
 
@@ -139,6 +140,8 @@ class PageBridge:
             return False
         fields, act = message.fields, self.actions
         if message.kind == "boot":
+            if "width" in fields:
+                act.fit(float(fields["width"]))
             wanted = query_lesson(fields["query"], act.lessons)
             if wanted is not None:
                 act.open_lesson(wanted)

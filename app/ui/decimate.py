@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-BUCKETS = 500  # two points each: about a thousand points per series
+BUCKETS = 400  # two points each: 800 points per series, about two per pixel column
 
 
 class Buckets:

@@ -1,8 +1,6 @@
-"""Round numbers and sample picking shared by the scene and the widgets.
-
-1-2-5 steps (slider steps, grid cells, tick spacing) and power-of-two downsampling (trails
-and charts both show long runs through at most a few thousand samples). Pure numpy, so it is
-tested without a scene; the place where leaner, decimated plot and trail updates start.
+"""Round numbers shared by the scene and the widgets: 1-2-5 steps (slider steps, grid
+cells, tick spacing) and tick labels. Pure numpy, so it is tested without a scene. (Long runs
+reach the charts through ``decimate.py`` and the 3-D view through ``scene/trails.py``.)
 """
 
 from __future__ import annotations
@@ -10,23 +8,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-
-def stable_stride(n: int, limit: int) -> int:
-    """A power-of-two stride that keeps ``n`` samples under ``limit``. Powers of two keep the
-    chosen samples fixed while a trail grows, so a live line does not shimmer."""
-    stride = 1
-    while n > stride * limit:
-        stride *= 2
-    return stride
-
-
-def downsample_indices(n: int, limit: int) -> np.ndarray:
-    """Indices of at most ~``limit`` samples of ``n``, always including the last one."""
-    if n <= limit:
-        return np.arange(n)
-    idx = np.arange(0, n, stable_stride(n, limit))
-    return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
 
 
 def nice_step(span: float, target_count: int = 8) -> float:

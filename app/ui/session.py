@@ -96,7 +96,7 @@ class Session:
                 self.open_lesson, self.play_pause, self.step_once, self.reset, self.set_speed),
                 api_url=api_url)
             self.bridge = PageBridge(client.gui, PageActions(
-                self.registry, self.open_lesson, self._page_ready,
+                self.registry, self.open_lesson, self._fit, self._page_ready,
                 {"space": self.play_pause, "reset": self.reset, "step": self.step_once,
                  "back": self._step_back}))
             self.frames = FrameDrawer(client, self.view, self.shell)
@@ -162,6 +162,10 @@ class Session:
         with self.lock:
             if opened == str(self.opened) and self.playback.start():
                 self._show_state()
+
+    def _fit(self, width: float) -> None:
+        with self.lock:
+            self.shell.fit(width)
 
     def _step_back(self) -> None:
         with self.lock:

@@ -162,14 +162,31 @@ class LogControl(Control):
         self.slider.value = self._index(float(value))
 
 
+MAX_MARKS = 5  # decade labels under a log slider; more would overlap in a narrow panel
+
+
+def mark_text(x: float) -> str:
+    """A short tick label: 0.01, 1, 100, then 10⁴, 10⁵ (five digits do not fit under a
+    slider of a narrow panel)."""
+    if x >= 1e4 or x < 1e-3:
+        e = round(math.log10(x))
+        if math.isclose(x, 10.0 ** e, rel_tol=1e-9):
+            return "10" + str(e).translate(str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹"))
+    return f"{x:g}"
+
+
 def _decade_marks(ladder: list[float]) -> tuple[tuple[int, str], ...]:
-    """Slider marks at the powers of ten, plus an end when it is far from any of them."""
+    """Slider marks at the powers of ten (every other one when there are many), plus an end
+    when it is far from any of them."""
     logs = [math.log10(v) for v in ladder]
     marks = [i for i, x in enumerate(logs) if math.isclose(x, round(x), abs_tol=1e-9)]
+    room = 0.45  # decades between an end and the nearest mark for the end to get a label
+    if len(marks) > MAX_MARKS:
+        marks, room = marks[::2], 1.5
     for end in (0, len(ladder) - 1):
-        if all(abs(logs[end] - logs[i]) > 0.45 for i in marks):
+        if all(abs(logs[end] - logs[i]) > room for i in marks):
             marks.append(end)
-    return tuple((i, f"{ladder[i]:g}") for i in sorted(marks))
+    return tuple((i, mark_text(ladder[i])) for i in sorted(marks))
 
 
 def _number_step(value: float) -> float:

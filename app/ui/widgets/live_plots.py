@@ -1,7 +1,7 @@
 """Live uPlot charts, one per lesson ``Plot``: time on x, min/max-decimated, infeasible steps
 marked.
 
-The data of a chart is bounded (``decimate.Buckets``: about a thousand points per series over
+The data of a chart is bounded (``decimate.Buckets``: at most 800 points per series over
 the run's whole span, each bucket's min and max, so spikes survive) and pushed only when the
 run moved. A chart carries two extra series only while it needs them, because every series is
 resent whole on each push:

@@ -20,6 +20,8 @@ from .readouts import status_html, time_html
 from .style import CSS
 
 QP_WIDTH_PX = 460
+CONTROLS_PX, SIDE_PX = 360, 440  # the docked panels' widths on a wide window
+NARROW_PX = 1100  # below this window width the panels shrink and the live QP starts minimized
 QP_RESERVE_PX = 320  # the bottom strip of the canvas the floating live-QP window covers
 SPEEDS = ("0.25×", "0.5×", "1×", "2×", "4×")
 PLAY, PAUSE, REPLAY = "Play", "Pause", "Play again"
@@ -53,7 +55,7 @@ class Shell:
                  actions: ShellActions, api_url: str | None = None) -> None:
         self.gui = gui
         gui.main_panel.dock_right()
-        gui.main_panel.set_width(360)
+        gui.main_panel.set_width(CONTROLS_PX)
         self._ids_by_title = {title: lid for lid, title in titles.items()}
         gui.add_html(CSS, order=0)
         self.nav = gui.add_dropdown("Lesson", tuple(titles.values()), order=1,
@@ -83,7 +85,7 @@ class Shell:
     def _side_panels(self, gui: viser.GuiApi) -> None:
         self.side = gui.add_panel()
         self.side.dock_left()
-        self.side.set_width(440)
+        self.side.set_width(SIDE_PX)
         self.text_tab = self.side.add_tab("Lesson", viser.Icon.BOOK)
         self.plot_panel = gui.add_panel()
         self.plot_panel.dock_below(self.side)
@@ -93,6 +95,16 @@ class Shell:
         self.qp_panel = gui.add_panel()
         self.qp_panel.float(x=12, y=-12, width=QP_WIDTH_PX, height=QP_RESERVE_PX - 24)
         self.qp_tab = self.qp_panel.add_tab("Live QP", viser.Icon.MATH_FUNCTION)
+
+    def fit(self, width: float) -> None:
+        """Fit the docked panels to a browser window ``width`` px wide (the page reports it):
+        on a narrow window they shrink, so the 3-D view keeps a useful share, and the
+        floating live QP starts minimized (its bar reopens it)."""
+        if not NARROW_PX > width > 0:
+            return
+        self.gui.main_panel.set_width(max(260, min(CONTROLS_PX, round(0.3 * width))))
+        self.side.set_width(max(280, min(SIDE_PX, round(0.36 * width))))
+        self.qp_panel.minimize()
 
     def select(self, title: str) -> None:
         """Show ``title`` in the navigator (a lesson opened from Python or a link)."""
