@@ -1,5 +1,6 @@
-"""What one tab costs the network: kB/s received by a headless protocol tab, per lesson,
-while it plays and while it is paused.
+"""What one tab costs: kB/s received by a headless protocol tab, per lesson, while it plays
+and while it is paused, and the server process's CPU share meanwhile (comparison runs execute
+in worker processes and are not counted).
 
     python bench/tab_bytes.py [LESSON ...] [--seconds 8] [--duration 30]
 
@@ -43,21 +44,25 @@ def start_server() -> tuple[subprocess.Popen, int]:
     raise RuntimeError("the UI server did not start")
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def clock(tab: ViserTab) -> float:
     text = tab.html('class="cbf-t"') or ""
     m = re.search(r"t = ([0-9.]+) s", text)
     return float(m.group(1)) if m else float("nan")
 
 
-async def press_play(tab: ViserTab) -> None:
-    """The transport button, whatever it is labelled now (Play, Pause, Play again)."""
+async def pause(tab: ViserTab) -> None:
+    """Press the transport button if it says Pause (a finished run is left finished: it
+    should cost as little as a paused one)."""
     for g in tab.gui.values():
-        if g.type == "GuiButtonMessage" and g.props.get("label") in ("Play", "Pause",
-                                                                      "Play again"):
+        if g.type == "GuiButtonMessage" and g.props.get("label") == "Pause":
             await tab.send({"type": "GuiUpdateMessage", "uuid": g.uuid,
                             "updates": {"value": True}})
-            return
-    raise KeyError("no transport button")
 
 
 async def comparison_shown(tab: ViserTab, timeout: float = 20.0) -> None:
@@ -72,9 +77,20 @@ async def comparison_shown(tab: ViserTab, timeout: float = 20.0) -> None:
         await asyncio.sleep(0.1)
 
 
-async def measure(port: int, lesson_id: str, seconds: float, duration: float
-                  ) -> tuple[float, float, float]:
-    """(playing kB/s, paused kB/s, simulated seconds per wall second while playing)."""
+async def quiet(tab: ViserTab, gap: float = 1.0, timeout: float = 10.0) -> None:
+    """Wait until nothing has arrived for ``gap`` seconds (at most ``timeout``)."""
+    deadline = time.monotonic() + timeout
+    last, since = tab.received_bytes, time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - since < gap:
+        await asyncio.sleep(0.1)
+        if tab.received_bytes != last:
+            last, since = tab.received_bytes, time.monotonic()
+
+
+async def measure(port: int, pid: int, lesson_id: str, seconds: float, duration: float
+                  ) -> tuple[float, float, float, float, float]:
+    """(playing kB/s, paused kB/s, simulated seconds per wall second while playing, server
+    CPU share of one core while playing, while paused)."""
     import lessons
 
     cls = lessons.REGISTRY[lesson_id]
@@ -93,23 +109,26 @@ async def measure(port: int, lesson_id: str, seconds: float, duration: float
     if cls.compare_signal:
         await comparison_shown(tab)
     await asyncio.sleep(SETTLE_S)
-    b0, c0, w0 = tab.received_bytes, clock(tab), time.monotonic()
+    b0, c0, w0, u0 = tab.received_bytes, clock(tab), time.monotonic(), cpu_s(pid)
     await asyncio.sleep(seconds)
-    b1, c1, w1 = tab.received_bytes, clock(tab), time.monotonic()
+    b1, c1, w1, u1 = tab.received_bytes, clock(tab), time.monotonic(), cpu_s(pid)
     playing = (b1 - b0) / (w1 - w0) / 1e3
     speed = (c1 - c0) / (w1 - w0)
-    await press_play(tab)  # the transport button: pauses a playing run
+    cpu_playing = (u1 - u0) / (w1 - w0)
+    await pause(tab)
     compare = next((g for g in tab.gui.values() if g.type == "GuiCheckboxMessage"
                     and str(g.props.get("label", "")).startswith("Compare")), None)
     if compare is not None:  # no comparison may arrive while the idle cost is measured
         await tab.send({"type": "GuiUpdateMessage", "uuid": compare.uuid,
                         "updates": {"value": False}})
-    await asyncio.sleep(1.5)
-    b2, w2 = tab.received_bytes, time.monotonic()
+    await quiet(tab)  # what pausing sends (the last frame, chart and read-outs) has left
+    b2, w2, u2 = tab.received_bytes, time.monotonic(), cpu_s(pid)
     await asyncio.sleep(seconds / 2)
-    paused = (tab.received_bytes - b2) / (time.monotonic() - w2) / 1e3
+    w3 = time.monotonic()
+    paused = (tab.received_bytes - b2) / (w3 - w2) / 1e3
+    cpu_paused = (cpu_s(pid) - u2) / (w3 - w2)
     await tab.close()
-    return playing, paused, speed
+    return playing, paused, speed, cpu_playing, cpu_paused
 
 
 def main() -> None:
@@ -122,11 +141,13 @@ def main() -> None:
     args = ap.parse_args()
     proc, port = start_server()
     try:
-        print(f"{'lesson':<14} {'playing kB/s':>13} {'paused kB/s':>12} {'sim speed':>10}")
+        print(f"{'lesson':<14} {'playing kB/s':>13} {'paused kB/s':>12} {'sim speed':>10} "
+              f"{'CPU playing':>12} {'CPU paused':>11}")
         for lid in args.lessons:
-            playing, paused, speed = asyncio.run(measure(port, lid, args.seconds,
-                                                         args.duration))
-            print(f"{lid:<14} {playing:>13.1f} {paused:>12.2f} {speed:>9.2f}×", flush=True)
+            playing, paused, speed, cpu, idle = asyncio.run(
+                measure(port, proc.pid, lid, args.seconds, args.duration))
+            print(f"{lid:<14} {playing:>13.1f} {paused:>12.2f} {speed:>9.2f}× "
+                  f"{100 * cpu:>11.0f}% {100 * idle:>10.1f}%", flush=True)
     finally:
         proc.terminate()
         proc.wait(10)

@@ -105,6 +105,28 @@ def test_frame_loop_ticks_on_its_own_thread_until_stopped():
     assert not loop.alive
 
 
+def test_an_idle_frame_loop_rests_until_woken():
+    ticks: list[float] = []
+    idle = threading.Event()
+    loop = FrameLoop(lambda frame_s: ticks.append(time.monotonic()), name="cbf-test-idle",
+                     idle=idle.is_set)
+    loop.start()
+    try:
+        time.sleep(0.5)
+        busy = len(ticks)  # ~30 a second while something moves
+        idle.set()
+        time.sleep(0.3)
+        start = len(ticks)
+        time.sleep(1.0)
+        rested = len(ticks) - start  # ~4 a second at rest
+        loop.wake()
+        time.sleep(0.1)
+        woken = len(ticks) - start - rested
+    finally:
+        loop.stop()
+    assert busy >= 8 and rested <= 6 and woken >= 1
+
+
 # -- notifier ------------------------------------------------------------------------------------
 class NotedClient:
     def __init__(self) -> None:

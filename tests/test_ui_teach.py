@@ -78,7 +78,7 @@ def test_a_drag_after_the_run_recomputes_a_path_that_avoids_the_moved_sphere(mak
     finish(s)
     s.panels.compare.value = False
     new = np.array([0.15, 0.5, 0.5])
-    s._on_drag("obstacle", "obstacle", new)  # what the gizmo or a node drag reports
+    s.view.renderer.drags.on_drag("obstacle", "obstacle", new)  # as a gizmo or node drag
     settle(s)
     assert s.lesson.done and np.allclose(s.lesson.p["obstacle"], new)
     path = s.lesson.trail()
@@ -91,7 +91,7 @@ def test_a_drag_mid_run_recomputes_up_to_now_and_keeps_playing(make_session):
     run_frames(s, 20)
     t = s.lesson.t
     assert 0 < t < s.lesson.duration and s.playback.playing
-    s._on_drag("obstacle", "obstacle", np.array([0.1, 0.5, 0.5]))
+    s.view.renderer.drags.on_drag("obstacle", "obstacle", np.array([0.1, 0.5, 0.5]))
     assert s.playback.recomputing
     settle(s)
     assert s.lesson.t == pytest.approx(t, abs=2e-3) and s.playback.playing

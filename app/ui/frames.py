@@ -46,7 +46,21 @@ class FrameDrawer:
         self.view = view
         self.shell = shell
         self.cadence = Cadence()
+        self.wake: Callable[[], None] = lambda: None  # the frame loop's, once it exists
         self._next_busy = 0.0
+        self._redraws = 0
+        self._text_key: tuple | None = None
+
+    def invalidate(self) -> None:
+        """Something to draw (the user acted, a result arrived): redraw the scene, push the
+        charts on the next frame, and wake a resting frame loop."""
+        self.view.invalidate()
+        self.cadence.plots_now()
+        self.wake()
+
+    def idle(self, pb: Playback) -> bool:
+        """Nothing moves: the frame loop may rest (read without the lock: a hint)."""
+        return not (pb.playing or pb.seeking is not None or self.view.stale)
 
     def draw(self, lesson: Lesson, pb: Playback, panels: LessonPanels,
              comparison: list[Comparison] | None, force: bool = False) -> None:
@@ -66,11 +80,18 @@ class FrameDrawer:
             if drawn is not None:
                 panels.scene_drawn(drawn)
                 self.cadence.redrawn(now)
+                self._redraws += 1
             self._clock(lesson, pb, panels, now, force)
             if self.cadence.plots_due(now, force):
                 self.cadence.plots_sent(now, panels.show_run(lesson, comparison))
             if self.cadence.text_due(now, force):
-                panels.show_text(lesson, self.view.legend, stale=phase(pb) == "recomputing")
+                stale = phase(pb) == "recomputing"
+                # the read-outs change only with the run or the scene: a paused tab skips them
+                key = (id(panels), id(lesson.history), len(lesson.history), self._redraws,
+                       stale)
+                if force or key != self._text_key:
+                    self._text_key = key
+                    panels.show_text(lesson, self.view.legend, stale=stale)
 
     def _clock(self, lesson: Lesson, pb: Playback, panels: LessonPanels, now: float,
                force: bool) -> None:

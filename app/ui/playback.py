@@ -34,6 +34,7 @@ from collections.abc import Callable
 from lessons.core.lesson import Lesson
 
 FPS = 30.0
+IDLE_PERIOD = 0.25  # a tab where nothing moves draws this often (a wake-up draws at once)
 STEP_BUDGET = 0.5  # share of a frame the simulation may use before it slows down instead
 SEEK_BUDGET = 0.6  # share of a frame a seek may use (the rest draws the fast-forward)
 RECOMPUTE_BUDGET = 0.85  # ... and a recompute after an edit (its frames draw less often)
@@ -241,14 +242,24 @@ class Playback:
 
 
 class FrameLoop:
-    """Calls ``tick(frame_s)`` about ``fps`` times a second on its own daemon thread."""
+    """Calls ``tick(frame_s)`` about ``fps`` times a second on its own daemon thread; while
+    ``idle()`` says nothing moves (a paused or finished tab) only every ``IDLE_PERIOD``, until
+    ``wake`` (an edit, a click) brings the next frame at once. Each frame wakes viser's event
+    loop; thirty idle wake-ups a second per tab add up in a class."""
 
-    def __init__(self, tick: Callable[[float], None], name: str, fps: float = FPS) -> None:
+    def __init__(self, tick: Callable[[float], None], name: str, fps: float = FPS,
+                 idle: Callable[[], bool] = lambda: False) -> None:
         self.tick = tick
+        self.idle = idle
         self.period = 1.0 / fps
         self.frame_ms: deque[float] = deque(maxlen=300)  # recent frame costs (diagnostics)
         self._stop = threading.Event()
+        self._wake = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True, name=name)
+
+    def wake(self) -> None:
+        """Draw the next frame now, idle or not."""
+        self._wake.set()
 
     def start(self) -> None:
         self.thread.start()
@@ -260,6 +271,7 @@ class FrameLoop:
     def stop(self, timeout: float = 2.0) -> None:
         """Stop after the current frame (no wait when called from the loop itself)."""
         self._stop.set()
+        self._wake.set()
         if self.thread.ident is not None and self.thread is not threading.current_thread():
             self.thread.join(timeout)
 
@@ -271,4 +283,8 @@ class FrameLoop:
             last = start
             cost = time.perf_counter() - start
             self.frame_ms.append(1000 * cost)
-            self._stop.wait(max(0.0, self.period - cost))
+            idle = self.idle()
+            self._wake.wait(max(0.0, (IDLE_PERIOD if idle else self.period) - cost))
+            self._wake.clear()
+            if idle:  # the frame after a rest simulates one frame, not the rest
+                last = time.perf_counter() - self.period

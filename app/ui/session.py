@@ -27,12 +27,10 @@ A lesson opens *waiting* and plays once the page says its text has rendered (or 
 ``edits.py`` whether the run on screen must be recomputed.
 
 Threads. viser calls GUI and scene callbacks on its thread pool; the frame loop runs on its
-own thread (``playback.FrameLoop``); comparison and sweep results arrive on the jobs'
-threads. Everything that touches the lesson, the playback or the widgets of a lesson runs
-under ``session.lock``, one re-entrant lock per session (setting a widget from Python runs
-its callback on the same thread, and public methods call each other). Nothing waits while
-holding it but the lesson's own work; a download is sent after releasing it. Sessions share
-nothing but the process-wide job runner (``app/jobs.py``).
+own thread (``playback.FrameLoop``, resting while nothing moves); job results arrive on the
+jobs' threads. Whatever touches the lesson, the playback or a lesson's widgets runs under
+``session.lock``, re-entrant (a widget set from Python runs its callback on the same thread;
+public methods call each other). Nothing waits while holding it but the lesson's own work.
 """
 
 from __future__ import annotations
@@ -42,7 +40,6 @@ import threading
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
-import numpy as np
 import viser
 
 import lessons
@@ -57,7 +54,7 @@ from .frames import FrameDrawer
 from .jobs.tab_jobs import TabJobs
 from .notifier import Notifier
 from .playback import STEP_BUTTON_S, FrameLoop, Playback
-from .scene.drag import DragSpec, Limits, drag_changes, drag_limits
+from .scene.drag import parameter_drags
 from .scene.view import SceneView
 from .widgets.panels import LessonPanels, PanelActions
 from .widgets.shell import QP_RESERVE_PX, Shell, ShellActions
@@ -87,8 +84,10 @@ class Session:
         first = lesson_id or next(iter(self.registry))
         with self.lock:
             self.notifier = Notifier(client, on_stop=lambda: self.playback.halt())
-            self.view = SceneView(client, self._on_drag, self._drag_limits, QP_RESERVE_PX)
-            self.jobs = TabJobs(self.lock, on_result=self.view.invalidate,
+            self.view = SceneView(client, *parameter_drags(
+                lambda: self.lesson.params.by_name, lambda: self.lesson.p, self.apply),
+                reserve_bottom=QP_RESERVE_PX)
+            self.jobs = TabJobs(self.lock, on_result=self._invalidate,
                                 on_error=self.notifier.report)
             self.files = TabFiles(client, self.notifier)
             titles = {lid: cls.title for lid, cls in self.registry.items()}
@@ -103,13 +102,19 @@ class Session:
             self.panels: LessonPanels | None = None
             self.playback = Playback(self.registry[first]())
             self._open(self.playback.lesson)
-        self.loop = FrameLoop(self.tick, name=f"cbf-session-{getattr(client, 'client_id', '?')}")
+        self.loop = FrameLoop(self.tick, name=f"cbf-session-{getattr(client, 'client_id', '?')}",
+                              idle=lambda: self.frames.idle(self.playback))
+        self.frames.wake = self.loop.wake
         if start_loop:
             self.loop.start()
 
     @property
     def lesson(self) -> Lesson:
         return self.playback.lesson
+
+    def _invalidate(self) -> None:
+        """Something to draw (the user acted, a result arrived): ``frames.invalidate``."""
+        self.frames.invalidate()
 
     # -- lifecycle -----------------------------------------------------------------------------
     def close(self, timeout: float = 2.0) -> None:
@@ -162,6 +167,7 @@ class Session:
         with self.lock:
             if opened == str(self.opened) and self.playback.start():
                 self._show_state()
+                self._invalidate()
 
     def _fit(self, width: float) -> None:
         with self.lock:
@@ -204,7 +210,7 @@ class Session:
             self.notifier.guard(action)
             if waiting and not self.playback.waiting:
                 self._show_state()
-            self.view.invalidate()
+            self._invalidate()
 
     # -- parameters and drags -------------------------------------------------------------------
     def apply(self, changes: dict[str, Any], on_refused: Refused | None = None) -> bool:
@@ -240,22 +246,11 @@ class Session:
             self.playback.restarted()
         if set(changes) - {L.compare_param}:
             self.jobs.request_comparison(L)
-        self.view.invalidate()
+        self._invalidate()
 
     def _show_params(self, names: Iterable[str]) -> None:
         if self.panels is not None:
             self.panels.show_values(self.lesson.p, names)
-
-    def _drag_limits(self, spec: DragSpec) -> Limits:
-        return drag_limits(spec, self.lesson.params.by_name)
-
-    def _on_drag(self, element: str, spec: DragSpec, position: np.ndarray) -> None:
-        """An element was dragged: write its coordinates into the parameter(s), clamped to
-        their ranges (an out-of-range drag stops at the edge instead of failing)."""
-        with self.lock:
-            changes = drag_changes(spec, position, self.lesson.params.by_name)
-            if any(self.lesson.p[k] != v for k, v in changes.items()):
-                self.apply(changes)
 
     # -- files and background jobs --------------------------------------------------------------
     def upload(self, name: str, filename: str, content: bytes) -> bool:
@@ -283,12 +278,12 @@ class Session:
     def _on_trails(self, on: bool) -> None:
         with self.lock:
             self.view.renderer.show_trails = on
-            self.view.invalidate()
+            self._invalidate()
 
     def _on_compare(self, on: bool) -> None:
         with self.lock:
             self.jobs.set_compare(on, self.lesson)
-            self.view.invalidate()
+            self._invalidate()
 
     # -- frames --------------------------------------------------------------------------------
     def tick(self, frame_s: float) -> None:

@@ -57,6 +57,21 @@ def drag_limits(spec: DragSpec, params: Mapping[str, Param]) -> Limits:
     return (out[0], out[1], out[2])
 
 
+def parameter_drags(params: Callable[[], Mapping[str, Param]],
+                    values: Callable[[], Mapping[str, Any]],
+                    apply: Callable[[dict[str, Any]], object]) -> tuple[DragHandler, LimitsFor]:
+    """The drag handler and gizmo limits of a view whose draggable elements write lesson
+    parameters: a drag becomes changes clamped to the parameters' ranges (an out-of-range
+    drag stops at the edge instead of failing), applied when they change anything."""
+    def on_drag(element: str, spec: DragSpec, position: np.ndarray) -> None:
+        changes = drag_changes(spec, position, params())
+        now = values()
+        if any(now[k] != v for k, v in changes.items()):
+            apply(changes)
+
+    return on_drag, lambda spec: drag_limits(spec, params())
+
+
 def element_position(el: Element) -> np.ndarray | None:
     """Where a draggable element sits; None for elements without one point."""
     if isinstance(el, Point | Label):

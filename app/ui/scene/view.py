@@ -57,6 +57,11 @@ class SceneView:
         """The lesson's scene changed: redraw on the next ``draw``."""
         self._stale = True
 
+    @property
+    def stale(self) -> bool:
+        """A redraw is pending (or the layout may still settle after a lesson opened)."""
+        return self._stale or time.monotonic() < self._reframe_until
+
     def draw(self, scene_of: Callable[[], Scene], throttle: bool,
              force: bool = False) -> Scene | None:
         """Redraw if stale (or ``force``); returns the scene drawn, else None. ``throttle``

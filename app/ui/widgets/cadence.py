@@ -38,6 +38,11 @@ class Cadence:
             return True
         return False
 
+    def plots_now(self) -> None:
+        """The user acted (pause, seek, an edit): the charts follow on the next frame, not
+        when the budget would next allow."""
+        self._next_plot = 0.0
+
     def plots_due(self, now: float, force: bool = False) -> bool:
         return force or now >= self._next_plot
 
