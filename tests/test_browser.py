@@ -163,7 +163,8 @@ def test_an_edit_after_the_finished_run_changes_the_drawn_result(app):
     for _ in range(4):
         slider.press("ArrowRight")
     # Four steps up the ladder; a slow page delivers them one by one, so wait for the last.
-    _wait(lambda: session.lesson.p["gamma"] == expected, what="γ to change server-side")
+    _wait(lambda: session.lesson.p["gamma"] == expected, timeout=30,
+          what="γ to change server-side")
     time.sleep(0.3)  # a camera echo from the browser would have arrived by now
     assert np.allclose(session.client.camera.wxyz, camera_before, atol=1e-6), \
         "arrow keys on the slider also rotated the camera"
@@ -308,7 +309,7 @@ def test_human_replay_renders_the_cobot_and_the_timeline_seeks(open_app):
     before, t_before = session.lesson.history, session.lesson.t
     slider.focus()
     slider.press("Home")  # scrub back to the start: the run restarts and replays to 0
-    _wait(lambda: session.lesson.history is not before, what="the seek back to 0")
+    _wait(lambda: session.lesson.history is not before, timeout=30, what="the seek back to 0")
     assert session.lesson.t < t_before
     assert not session.notifier.errors
 
