@@ -89,9 +89,9 @@ def _opacity(el: Element) -> float | None:
 # -- one builder per element type ----------------------------------------------------------------
 def _point(el: Point, ctx: Context) -> Spec:
     if ctx.flat:  # a flat marker reads better than a shaded ball in a plot
-        return _disk(el.color, el.opacity, float(el.size), np.asarray(el.position, float)
-                     + ctx.lift(7.0), 0.002 * ctx.extent)
-    return Spec("add_icosphere", {"radius": float(el.size), "color": _rgb(el.color),
+        return _disk(shown_color(el), el.opacity, float(el.size),
+                     np.asarray(el.position, float) + ctx.lift(7.0), 0.002 * ctx.extent)
+    return Spec("add_icosphere", {"radius": float(el.size), "color": shown_color(el),
                                   "opacity": _opacity(el), "subdivisions": 3,
                                   "cast_shadow": False, "receive_shadow": False},
                 {"position": np.asarray(el.position, float)})
