@@ -99,17 +99,24 @@ class PhasePlane(Lesson):
     PARAMS = (
         Param("gamma", 5.0, "CBF gain: larger lets the state approach the boundary faster",
               "1/s", min=0.01, max=200.0, label="γ"),
-        Param("p_min", -1.0, "lower position bound p_m", "m", min=-5.0, max=-0.05),
-        Param("p_max", 1.0, "upper position bound p_M", "m", min=0.05, max=5.0),
-        Param("v_min", -1.0, "lower velocity bound v_m", "m/s", min=-5.0, max=-0.05),
-        Param("v_max", 1.0, "upper velocity bound v_M", "m/s", min=0.05, max=5.0),
-        Param("u_min", -5.0, "largest deceleration u_m", "m/s²", min=-50.0, max=-0.1),
-        Param("u_max", 5.0, "largest acceleration u_M", "m/s²", min=0.1, max=50.0),
+        Param("p_min", -1.0, "lower position bound p_m", "m", min=-5.0, max=-0.05,
+              label="p_m"),
+        Param("p_max", 1.0, "upper position bound p_M", "m", min=0.05, max=5.0,
+              label="p_M"),
+        Param("v_min", -1.0, "lower velocity bound v_m", "m/s", min=-5.0, max=-0.05,
+              label="v_m"),
+        Param("v_max", 1.0, "upper velocity bound v_M", "m/s", min=0.05, max=5.0,
+              label="v_M"),
+        Param("u_min", -5.0, "largest deceleration u_m", "m/s²", min=-50.0, max=-0.1,
+              label="u_m"),
+        Param("u_max", 5.0, "largest acceleration u_M", "m/s²", min=0.1, max=50.0,
+              label="u_M"),
         Param("u_des", -1.0, "constant desired input of the nominal controller", "m/s²",
               min=-50.0, max=50.0, label="u_des"),
-        Param("p0", 0.0, "initial position", "m", min=-5.0, max=5.0, resets=True),
-        Param("v0", 0.0, "initial velocity", "m/s", min=-5.0, max=5.0, resets=True),
-        Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS),
+        Param("p0", 0.0, "initial position", "m", min=-5.0, max=5.0, resets=True, label="p₀"),
+        Param("v0", 0.0, "initial velocity", "m/s", min=-5.0, max=5.0, resets=True, label="v₀"),
+        Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS,
+              label="α"),
         Param("condition", "continuous", "barrier condition: the article's ḣ ≥ −α(h) at each "
               "sample (continuous), or h(x_{k+1}) ≥ h(x_k) − dt·α(h) over the held step "
               "(discrete, ref. [10])", kind="choice", choices=CONDITIONS),
@@ -120,7 +127,7 @@ class PhasePlane(Lesson):
     plots = (
         Plot("state", ("p", "v"), "m, m/s"),
         Plot("input", ("u_des", "u"), "m/s²"),
-        Plot("barriers", ("h1", "h2", "h3", "h4"), "m, m/s"),
+        Plot("barriers", ("h1", "h2", "h3", "h4"), "m, m/s", symlog=0.01),
     )
     compare_values = (1.0, 5.0, 25.0)
     tolerance = Tolerance(

@@ -4,8 +4,7 @@ Built once per tab and kept when the user opens another lesson: the lesson navig
 transport (play, step, reset, speed), the time read-out, the status bar, an optional link to
 the REST API, and the empty homes the lesson panels (``panels.py``) fill: the timeline, the
 control panel (right), the lesson text (left, top), the plots (left, bottom) and the floating
-live QP. A link per lesson would sit beside the navigator (its query string needs the page
-bridge in ``page.py``, see there).
+live QP. The page address follows the open lesson (``?lesson=ID``, kept by the page script).
 """
 
 from __future__ import annotations
@@ -17,11 +16,12 @@ from dataclasses import dataclass
 import viser
 
 from ..tally import StatusTally
-from .page import TITLE_HTML
 from .readouts import status_html, time_html
 from .style import CSS
 
 QP_WIDTH_PX = 460
+CONTROLS_PX, SIDE_PX = 360, 440  # the docked panels' widths on a wide window
+NARROW_PX = 1100  # below this window width the panels shrink and the live QP starts minimized
 QP_RESERVE_PX = 320  # the bottom strip of the canvas the floating live-QP window covers
 SPEEDS = ("0.25×", "0.5×", "1×", "2×", "4×")
 PLAY, PAUSE, REPLAY = "Play", "Pause", "Play again"
@@ -55,9 +55,9 @@ class Shell:
                  actions: ShellActions, api_url: str | None = None) -> None:
         self.gui = gui
         gui.main_panel.dock_right()
-        gui.main_panel.set_width(360)
+        gui.main_panel.set_width(CONTROLS_PX)
         self._ids_by_title = {title: lid for lid, title in titles.items()}
-        gui.add_html(CSS + TITLE_HTML, order=0)
+        gui.add_html(CSS, order=0)
         self.nav = gui.add_dropdown("Lesson", tuple(titles.values()), order=1,
                                     initial_value=titles[current],
                                     hint="Each lesson is one example of the tutorial")
@@ -85,7 +85,7 @@ class Shell:
     def _side_panels(self, gui: viser.GuiApi) -> None:
         self.side = gui.add_panel()
         self.side.dock_left()
-        self.side.set_width(440)
+        self.side.set_width(SIDE_PX)
         self.text_tab = self.side.add_tab("Lesson", viser.Icon.BOOK)
         self.plot_panel = gui.add_panel()
         self.plot_panel.dock_below(self.side)
@@ -95,6 +95,16 @@ class Shell:
         self.qp_panel = gui.add_panel()
         self.qp_panel.float(x=12, y=-12, width=QP_WIDTH_PX, height=QP_RESERVE_PX - 24)
         self.qp_tab = self.qp_panel.add_tab("Live QP", viser.Icon.MATH_FUNCTION)
+
+    def fit(self, width: float) -> None:
+        """Fit the docked panels to a browser window ``width`` px wide (the page reports it):
+        on a narrow window they shrink, so the 3-D view keeps a useful share, and the
+        floating live QP starts minimized (its bar reopens it)."""
+        if not NARROW_PX > width > 0:
+            return
+        self.gui.main_panel.set_width(max(260, min(CONTROLS_PX, round(0.3 * width))))
+        self.side.set_width(max(280, min(SIDE_PX, round(0.36 * width))))
+        self.qp_panel.minimize()
 
     def select(self, title: str) -> None:
         """Show ``title`` in the navigator (a lesson opened from Python or a link)."""
@@ -108,8 +118,8 @@ class Shell:
             self.play.icon = viser.Icon.PLAYER_PAUSE if playing else viser.Icon.PLAYER_PLAY
 
     def show_clock(self, t: float, duration: float, playing: bool, lagging: bool,
-                   seeking: float | None) -> None:
-        self.time.content = time_html(t, duration, playing, lagging, seeking)
+                   seeking: float | None, phase: str | None = None) -> None:
+        self.time.content = time_html(t, duration, playing, lagging, seeking, phase)
 
     def show_status(self, tally: StatusTally) -> None:
         self.status.content = status_html(tally)
