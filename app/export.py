@@ -26,6 +26,7 @@ import viser
 from lessons.core.lesson import Lesson
 from lessons.core.scene import BLACK, Label, Scene
 
+from .jobs import LessonRef
 from .ui.scene.backdrop import Backdrop
 from .ui.scene.camera import Canvas, camera_pose
 from .ui.scene.renderer import SceneRenderer
@@ -92,3 +93,11 @@ def replay_html(cls: type[Lesson], values: Mapping[str, Any], fps: float = 20.0,
             server.stop()
     title = html.escape(f"CBF Lab · {cls.title}")
     return page.replace("<title>Viser</title>", f"<title>{title}</title>", 1)
+
+
+def replay_file(ref: LessonRef, values: Mapping[str, Any], fps: float = 20.0
+                ) -> tuple[str, bytes]:
+    """(file name, content) of a whole run's replay: a job for a worker process (the UI's
+    "Export replay" button), which names its lesson by reference."""
+    cls = ref.load()
+    return f"{cls.id}-replay.html", replay_html(cls, values, fps=fps).encode()

@@ -160,18 +160,19 @@ class Pupil:
         query = urlencode({"lesson": self.lesson_id, **{k: _query_value(v)
                                                          for k, v in self.values.items()}})
         await tab.bridge("boot", query=query, width=tab.size[0], height=tab.size[1])
-        await _until(lambda: _open_mark(tab) is not None, tab, "the page state")
-        await tab.bridge("ready", open=_open_mark(tab))
+        # as the page script does: say ready for the opening shown, again until it started
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and not tab.closed.is_set():
+            opened, started = tab.state("data-open"), tab.state("data-started")
+            if opened and opened != "0":
+                if started == opened:
+                    return
+                await tab.bridge("ready", open=opened)
+            await asyncio.sleep(0.5)
 
 
 def _query_value(v: Any) -> str:
     return ("true" if v else "false") if isinstance(v, bool) else str(v)
-
-
-def _open_mark(tab: ViserTab) -> str | None:
-    content = tab.html("data-open=")
-    m = re.search(r'data-open="([^"]*)"', content or "")
-    return m.group(1) if m else None
 
 
 def _fresh(tab: ViserTab, label: str, before: set[str]) -> bool:

@@ -145,7 +145,7 @@ def test_boot_opens_the_lesson_the_page_address_names(make_session):
     assert s.bridge.receive(_msg("boot", query="lesson=human-replay&gamma=20", width=800,
                                  height=600))
     assert s.lesson.id == "human-replay" and s.opened == opened + 1
-    assert 'data-query="lesson=human-replay"' in s.bridge.state.content
+    assert 'data-query="lesson=human-replay&amp;gamma=20"' in s.bridge.state.content
     assert s.bridge.receive(_msg("boot", query="lesson=../../etc/passwd"))
     assert s.lesson.id == "human-replay"
     labels = json.loads(s.bridge.state.content.split('data-log-sliders="')[1].split('"')[0]

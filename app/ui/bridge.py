@@ -7,7 +7,8 @@ input: at most ``MAX_MESSAGE`` characters, a JSON object whose ``kind`` is known
 fields have the expected types and sizes, or it is ignored (logged at debug level, never an
 error shown to anyone):
 
-    boot   {query: str, width: number, height: number}   once, when the bridge appears
+    boot   {query: str, width: number, height: number}   once, when the bridge appears;
+           the query opens its lesson and sets its parameters (``read_query``)
     ready  {open: str}                                   the lesson text of open #N rendered
     key    {key: "space" | "reset" | "step" | "back"}   a shortcut outside text fields
 
@@ -16,7 +17,8 @@ Server -> page: attributes of one hidden ``.cbf-state`` element (an HTML widget)
     data-open         "N": the number of the lesson opened last (the lesson text carries the
                       same ``data-open``, so the script knows when *that* text has rendered)
     data-started      "N" once open #N plays (the script stops re-sending ``ready``)
-    data-query        "lesson=ID": the page keeps its address bar on it (a reload, a link)
+    data-query        "lesson=ID&gamma=20": the lesson and its edited parameters; the page
+                      keeps its address bar on it (a reload or a copied link reopens the run)
     data-log-sliders  JSON list of the labels of logarithmic sliders, whose index box the
                       script hides (their number box above shows the real value)
 
@@ -30,10 +32,13 @@ import html
 import json
 import logging
 import math
+import threading
+from collections import deque
 from collections.abc import Callable, Collection, Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
-from urllib.parse import parse_qs
+from urllib.parse import parse_qs, urlencode
 
 import viser
 
@@ -42,6 +47,7 @@ log = logging.getLogger(__name__)
 LABEL = "cbf-bridge"
 MAX_MESSAGE = 4096  # characters of one message
 MAX_QUERY = 2000
+MAX_FIELDS = 32  # fields of a page address
 KEYS = ("space", "reset", "step", "back")
 _FIELDS: dict[str, dict[str, type | tuple[type, ...]]] = {
     "boot": {"query": str, "width": (int, float), "height": (int, float)},
@@ -88,14 +94,61 @@ def parse(text: object) -> Message | None:
     return Message(data["kind"], fields)
 
 
+_POOL = ThreadPoolExecutor(8, thread_name_prefix="cbf-bridge")
+
+
+class _SerialQueue:
+    """Calls ``handle(item)`` for each item put, one at a time and in order, on a shared
+    thread pool (no thread per tab)."""
+
+    def __init__(self, handle: Callable[[Any], object]) -> None:
+        self.handle = handle
+        self._items: deque[Any] = deque()
+        self._lock = threading.Lock()
+        self._draining = False
+
+    def put(self, item: Any) -> None:
+        with self._lock:
+            self._items.append(item)
+            if self._draining:
+                return
+            self._draining = True
+        _POOL.submit(self._drain)
+
+    def _drain(self) -> None:
+        while True:
+            with self._lock:
+                if not self._items:
+                    self._draining = False
+                    return
+                item = self._items.popleft()
+            try:
+                self.handle(item)
+            except Exception:  # one message's failure must not stop the next ones
+                log.exception("a page message failed")
+
+
+def read_query(query: str, known: Iterable[str]) -> tuple[str | None, dict[str, str]]:
+    """What a page address asks for: the lesson (``lesson=ID``, if it is one of ``known``) and
+    the other fields as text (``gamma=20``), one value each, for the lesson to validate like
+    any other input. A field given twice counts as not given (which one would the user mean?)."""
+    try:
+        values = parse_qs(query[:MAX_QUERY], max_num_fields=MAX_FIELDS)
+    except ValueError:
+        return None, {}
+    single = {k: v[0] for k, v in values.items() if len(v) == 1 and len(k) <= 64}
+    wanted = single.pop("lesson", None)
+    return (wanted if wanted in set(known) else None), single
+
+
 def query_lesson(query: str, known: Iterable[str]) -> str | None:
     """The lesson a page address asks for (``lesson=ID``), if it is one of ``known``."""
-    try:
-        values = parse_qs(query[:MAX_QUERY], max_num_fields=32)
-    except ValueError:
-        return None
-    wanted = values.get("lesson", [None])[0]
-    return wanted if wanted in set(known) else None
+    return read_query(query, known)[0]
+
+
+def link_query(lesson_id: str, changed: Mapping[str, str]) -> str:
+    """The address that reopens a lesson with its edited parameters: ``lesson=ID&gamma=20``."""
+    return urlencode({"lesson": lesson_id, **changed}, safe=",")
 
 
 def state_html(open_n: int, started: bool, query: str, log_sliders: Iterable[str]) -> str:
@@ -111,6 +164,7 @@ class PageActions:
 
     lessons: Collection[str]  # the lesson ids a page address may name
     open_lesson: Callable[[str], None]
+    apply_link: Callable[[dict[str, str]], None]  # parameters from the address, as text
     fit: Callable[[float], None]  # the browser window is this many px wide
     ready: Callable[[str], None]  # the text of this opening has rendered
     keys: Mapping[str, Callable[[], None]]  # one action per name in KEYS
@@ -125,11 +179,16 @@ class PageBridge:
         self.ignored = 0  # malformed messages (tests, diagnostics)
         self.input = gui.add_text(LABEL, "", order=1000, hint="used by the page script")
         self.state = gui.add_html(state_html(0, False, "", ()), order=1001)
+        self._queue = _SerialQueue(self.receive)
         self.input.on_update(self._edited)
 
-    def _edited(self, event: viser.GuiEvent) -> None:
+    async def _edited(self, event: viser.GuiEvent) -> None:
+        """On viser's event loop, right after it stored the new value: read it now. (A plain
+        callback runs later on a thread and reads whatever value is current by then, so of two
+        messages in quick succession, boot then ready, it would see ready twice.) The work
+        itself goes to a thread, in the order the messages came."""
         if event.client is not None:  # not our own assignment: the page
-            self.receive(self.input.value)
+            self._queue.put(self.input.value)
 
     def receive(self, text: object) -> bool:
         """Act on one message as the page sent it; False (and nothing done) if malformed."""
@@ -142,9 +201,11 @@ class PageBridge:
         if message.kind == "boot":
             if "width" in fields:
                 act.fit(float(fields["width"]))
-            wanted = query_lesson(fields["query"], act.lessons)
+            wanted, values = read_query(fields["query"], act.lessons)
             if wanted is not None:
                 act.open_lesson(wanted)
+            if values:
+                act.apply_link(values)
         elif message.kind == "ready":
             act.ready(fields["open"])
         else:

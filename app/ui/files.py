@@ -5,14 +5,16 @@ An uploaded recording is checked for size and encoding here, then validated line
 stored by content (``lessons.recordings.register``), and the lesson gets its reference: the
 browser never names a file on the server, and a refusal quotes only the user's own file. The
 store is shared with the API and the worker processes, and expires unused uploads itself.
-``TabFiles`` is a tab's files collaborator; exporting a replay (``server.get_scene_serializer()``'s
-self-contained HTML) would be one more kind in ``EXPORTS`` and ``export_run``.
+``TabFiles`` is a tab's files collaborator. "Export replay" sends the whole run as one
+self-contained HTML file (``app.export``), built in a worker process: a few seconds of work
+that must not stall the tab.
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +24,7 @@ from lessons import recordings
 from lessons.core.lesson import Lesson
 from lessons.recording import RecordingError
 
+from .. import jobs
 from ..runs import run_csv, run_json_file
 from .notifier import Notifier
 
@@ -75,6 +78,7 @@ class TabFiles:
         self.client = client
         self.notifier = notifier
         self.limit = limit
+        self.replaying = False  # a replay is being built
 
     def upload(self, lesson: Lesson, name: str, filename: str, content: bytes,
                apply: Apply) -> bool:
@@ -98,6 +102,31 @@ class TabFiles:
         send = getattr(self.client, "send_file_download", None)
         if send is not None:
             send(name, data, save_immediately=True)
+
+    def export_replay(self, lesson: Lesson) -> bool:
+        """Build the whole run's HTML replay (``app.export``) in a worker and send it as a
+        download; False while one is being built already."""
+        if self.replaying:
+            return False
+        from ..export import replay_file  # imports the UI's scene renderer: not at load time
+
+        cls = type(lesson)
+        self.replaying = True
+        self.notifier.notify("Exporting the replay", "The run is replayed headless; the file "
+                             "downloads when it is ready (a few seconds).")
+        job = jobs.runner().submit(replay_file, jobs.LessonRef.of(cls), dict(lesson.p),
+                                   in_process=not jobs.importable(cls))
+        job.add_done_callback(self._replay_done)
+        return True
+
+    def _replay_done(self, job: Future[tuple[str, bytes]]) -> None:
+        self.replaying = False
+        try:
+            name, data = job.result()
+        except Exception as exc:
+            self.notifier.fail(exc, "Could not export the replay", stop=False)
+            return
+        self.send(name, data)
 
     def close(self) -> None:
         """Nothing to delete: uploads are shared by content and expire in the store."""

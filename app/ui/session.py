@@ -11,6 +11,9 @@ Public surface (what a face, a tool or a test may call):
     session.apply(changes, on_refused=None) -> bool      validated through the lesson
     session.upload(param, filename, content) -> bool
     session.download(kind) -> (filename, content)        "CSV" or "JSON"
+    session.export_replay() -> bool                       the whole run as offline HTML
+    session.check_exercise(exercise_id, prediction) -> bool   Study tab, in the background
+    session.reset_study()                                 forget the tab's verdicts
     session.start_sweep() -> bool
     session.bridge.receive(text)     a message as the page script sends it (``bridge.py``)
     session.tick(frame_s)            one frame (the loop calls it; tests call it directly)
@@ -20,7 +23,8 @@ Public surface (what a face, a tool or a test may call):
 and its collaborators, each testable alone: ``playback`` (clock, speed, stepping, seeking,
 recomputing, waiting for the page), ``view`` (renderer, backdrop, camera), ``shell`` and
 ``panels`` (widgets), ``frames`` (what a frame sends, when), ``bridge`` (the page script),
-``jobs`` (comparison runs, sweep), ``notifier`` (errors), ``files`` (uploads, downloads).
+``jobs`` (comparison runs, sweep), ``checks`` (exercise checks), ``notifier`` (errors),
+``files`` (uploads, downloads, replays).
 
 A lesson opens *waiting* and plays once the page says its text has rendered (or after
 ``start_after`` seconds: clients without the page script). Every accepted edit asks
@@ -43,14 +47,16 @@ from typing import Any
 import viser
 
 import lessons
+from lessons import study
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError
 from lessons.core.scene import Polyline
 
-from .bridge import PageActions, PageBridge
+from .bridge import PageActions, PageBridge, link_query
 from .edits import Before, recompute_to, scene_params
 from .files import Refused, TabFiles, export_run
 from .frames import FrameDrawer
+from .jobs.study_checks import StudyChecks
 from .jobs.tab_jobs import TabJobs
 from .notifier import Notifier
 from .playback import STEP_BUTTON_S, FrameLoop, Playback
@@ -58,6 +64,7 @@ from .scene.drag import parameter_drags
 from .scene.view import SceneView
 from .widgets.panels import LessonPanels, PanelActions
 from .widgets.shell import QP_RESERVE_PX, Shell, ShellActions
+from .widgets.study_panel import StudyPanel, StudyProgress
 from .widgets.style import apply_theme
 
 log = logging.getLogger(__name__)
@@ -90,12 +97,15 @@ class Session:
             self.jobs = TabJobs(self.lock, on_result=self._invalidate,
                                 on_error=self.notifier.report)
             self.files = TabFiles(client, self.notifier)
+            self.progress = StudyProgress()
+            self.checks = StudyChecks(self.lock, self.progress, self._checked,
+                                      self._check_failed)
             titles = {lid: cls.title for lid, cls in self.registry.items()}
             self.shell = Shell(client.gui, titles, first, ShellActions(
                 self.open_lesson, self.play_pause, self.step_once, self.reset, self.set_speed),
                 api_url=api_url)
             self.bridge = PageBridge(client.gui, PageActions(
-                self.registry, self.open_lesson, self._fit, self._page_ready,
+                self.registry, self.open_lesson, self._apply_link, self._fit, self._page_ready,
                 {"space": self.play_pause, "reset": self.reset, "step": self.step_once,
                  "back": self._step_back}))
             self.frames = FrameDrawer(client, self.view, self.shell)
@@ -121,6 +131,7 @@ class Session:
         """Stop the loop, the comparison runs and any sweep."""
         self.loop.stop(timeout)
         self.jobs.close(timeout)
+        self.checks.close()
         self.files.close()
 
     @property
@@ -148,7 +159,8 @@ class Session:
         trails = any(isinstance(e, Polyline) and e.trail for e in scene.elements)
         self.panels = LessonPanels(self.shell, lesson, self._panel_actions(),
                                    self.jobs.compare_on, opened=self.opened,
-                                   trails=self.view.renderer.show_trails if trails else None)
+                                   trails=self.view.renderer.show_trails if trails else None,
+                                   progress=self.progress)
         self.shell.select(lesson.title)
         self.notifier.clear()
         self.view.open(scene)
@@ -158,8 +170,25 @@ class Session:
 
     def _show_state(self) -> None:
         assert self.panels is not None
-        self.bridge.show(self.opened, not self.playback.waiting, f"lesson={self.lesson.id}",
+        self.bridge.show(self.opened, not self.playback.waiting,
+                         link_query(self.lesson.id, self.lesson.params.changed_text()),
                          self.panels.log_slider_labels)
+
+    def _apply_link(self, values: dict[str, str]) -> None:
+        """Parameters a page address carries (``&gamma=20``): each is read and validated like
+        a typed value; the valid ones are applied together, the others named in one notice."""
+        with self.lock:
+            good, bad = {}, []
+            for name, text in values.items():
+                try:
+                    good |= self.lesson.params.parse_assignments([f"{name}={text}"])
+                except ParamError as err:
+                    bad.append(f"{err.name[:64]}: {err.message}")
+            if good:
+                self.apply(good)
+            if bad:
+                self.notifier.notify("Some parameters of the link were not used",
+                                     "\n".join(bad[:8]), color="yellow")
 
     def _page_ready(self, opened: str) -> None:
         """The page rendered the text of opening ``opened``: if it is still the open lesson,
@@ -182,7 +211,8 @@ class Session:
                             on_compare=self._on_compare,
                             on_sweep=self.start_sweep, on_seek=self.seek,
                             on_upload=self.upload, on_download=self.download,
-                            on_trails=self._on_trails)
+                            on_trails=self._on_trails, on_check=self.check_exercise,
+                            on_reset_study=self.reset_study, on_replay=self.export_replay)
 
     # -- transport: each is a user action, so each clears a failed pause ------------------------
     def play_pause(self) -> None:
@@ -246,6 +276,7 @@ class Session:
             self.playback.restarted()
         if set(changes) - {L.compare_param}:
             self.jobs.request_comparison(L)
+        self._show_state()  # the address bar follows the edit
         self._invalidate()
 
     def _show_params(self, names: Iterable[str]) -> None:
@@ -264,6 +295,56 @@ class Session:
             name, data = export_run(self.lesson, kind)
         self.files.send(name, data)
         return name, data
+
+    def export_replay(self) -> bool:
+        """Build the whole run's offline HTML replay and send it; False if one is underway."""
+        with self.lock:
+            return self.files.export_replay(self.lesson)
+
+    # -- study ----------------------------------------------------------------------------------
+    def check_exercise(self, exercise_id: str, prediction: str) -> bool:
+        """Check a prediction for an exercise of the open lesson in the background; False
+        (and the reason shown) if it is malformed or that exercise is being checked."""
+        with self.lock:
+            guide = study.GUIDES.get(self.lesson.id)
+            panel = self.panels.study if self.panels is not None else None
+            try:
+                exercise = guide.exercise(exercise_id) if guide is not None else None
+            except KeyError:
+                exercise = None
+            if exercise is None or panel is None:
+                return False
+            try:
+                value = exercise.parse(prediction)
+            except study.PredictionError as err:
+                panel.refused(exercise_id, str(err))
+                return False
+            if not self.checks.start(self.lesson.id, exercise_id, value, prediction[:80]):
+                return False
+            panel.checking(exercise_id)
+            return True
+
+    def _study_panel(self, lesson_id: str) -> StudyPanel | None:
+        panel = self.panels.study if self.panels is not None else None
+        return panel if panel is not None and panel.lesson_id == lesson_id else None
+
+    def _checked(self, lesson_id: str, exercise_id: str) -> None:
+        panel = self._study_panel(lesson_id)  # the checks call this under the lock
+        if panel is not None:
+            panel.refresh()
+
+    def _check_failed(self, lesson_id: str, exercise_id: str, exc: BaseException) -> None:
+        self.notifier.fail(exc, "The exercise could not be checked", stop=False)
+        panel = self._study_panel(lesson_id)
+        if panel is not None:
+            panel.refused(exercise_id, "The check failed; try again.")
+
+    def reset_study(self) -> None:
+        """Forget the tab's verdicts in every lesson."""
+        with self.lock:
+            self.progress.reset()
+            if self.panels is not None and self.panels.study is not None:
+                self.panels.study.refresh(clear_inputs=True)
 
     def start_sweep(self) -> bool:
         """Start "find where it breaks" in the background; False if it cannot start now."""

@@ -32,6 +32,11 @@ class ParamError(ValueError):
         return (ParamError, (self.name, self.message))
 
 
+def _number_text(x: float) -> str:
+    """The shortest text that reads back as the same float."""
+    return repr(float(x)).removesuffix(".0")
+
+
 def _shown(value: Any) -> str:
     """A refused value as quoted back in a message: short, whatever the client sent."""
     text = repr(value)
@@ -161,6 +166,17 @@ class Param:
             raise ParamError(self.name, f"{_shown(text)} is not true or false")
         return self.validate(text)
 
+    def text(self, value: Any) -> str:
+        """``value`` as command-line text that ``parse`` reads back to the same value (a link's
+        ``gamma=20``, a vector's ``1,1.2``)."""
+        if self.kind == "vector":
+            return ",".join(_number_text(v) for v in value)
+        if self.kind == "bool":
+            return "true" if value else "false"
+        if self.kind in ("float", "int"):
+            return _number_text(value)
+        return str(value)
+
     def schema(self) -> dict[str, Any]:
         """A JSON-friendly description (CLI ``lessons --json`` and the REST API)."""
         out: dict[str, Any] = {"name": self.name, "kind": self.kind, "unit": self.unit,
@@ -213,6 +229,11 @@ class ParamSet:
                 raise ParamError(name, "unknown parameter; known: " + ", ".join(self.by_name))
             out[name] = self.by_name[name].parse(text)
         return out
+
+    def changed_text(self) -> dict[str, str]:
+        """The values that differ from their defaults, as text (``Param.text``)."""
+        return {p.name: p.text(self.values[p.name]) for p in self.params
+                if self.values[p.name] != p.default}
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]

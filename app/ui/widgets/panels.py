@@ -4,8 +4,7 @@
 when another one opens: the timeline, the parameter controls, the comparison switch, the
 sweep, the files, the lesson text, the live QP and the plots. It also says how the live run
 is shown (``show_run`` ten times a second, ``show_text`` five times), so the session only
-decides when. Exercises and hints per lesson would be one more home here (a tab beside
-"Lesson" on ``shell.side``), built from lesson attributes like everything else.
+decides when. The Study tab (``study_panel.py``) is one more home, built from the lesson's guide.
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ import viser
 
 from lessons.core.lesson import Comparison, Lesson
 from lessons.core.scene import Color, Scene
+from lessons.study import GUIDES
 
 from ..files import EXPORTS, MAX_UPLOAD_BYTES
 from ..jobs.sweep_runs import plan_sweep
@@ -29,6 +29,7 @@ from .live_plots import LivePlots
 from .mathml import markdown_with_math
 from .readouts import equation_html, extra_html, legend_html, metrics_html
 from .shell import Shell
+from .study_panel import StudyPanel, StudyProgress
 from .sweep_panel import SweepPanel
 from .timeline import Timeline
 from .xy_plots import XYPlots
@@ -45,6 +46,9 @@ class PanelActions:
     on_upload: Callable[[str, str, bytes], None]  # parameter, file name, content
     on_download: Callable[[str], None]  # "CSV" or "JSON"
     on_trails: Callable[[bool], None] = lambda on: None  # the trails toggle
+    on_check: Callable[[str, str], None] = lambda exercise, prediction: None
+    on_reset_study: Callable[[], None] = lambda: None
+    on_replay: Callable[[], None] = lambda: None  # "Export replay"
 
 
 def lesson_markdown(lesson: Lesson, opened: int = 0) -> str:
@@ -62,13 +66,15 @@ class LessonPanels:
     plots, legend."""
 
     def __init__(self, shell: Shell, lesson: Lesson, actions: PanelActions,
-                 compare_on: bool, opened: int = 0, trails: bool | None = None) -> None:
-        """``trails``: the state of the trails toggle, None for a lesson without trails."""
+                 compare_on: bool, opened: int = 0, trails: bool | None = None,
+                 progress: StudyProgress | None = None) -> None:
+        """``trails``: the state of the trails toggle, None for a lesson without trails;
+        ``progress``: the tab's exercise verdicts."""
         gui = shell.gui
         self.homes = [shell.new_home(shell.timeline_home), shell.new_home(None),
                       shell.new_home(shell.text_tab), shell.new_home(shell.qp_tab),
-                      shell.new_home(shell.plot_tab)]
-        timeline, controls, text, qp, plots = self.homes
+                      shell.new_home(shell.plot_tab), shell.new_home(shell.study_tab)]
+        timeline, controls, text, qp, plots, study = self.homes
         duration, dt = float(lesson.duration), float(lesson.p["dt"])
         with timeline:
             self.timeline = Timeline(gui, duration, dt, actions.on_seek)
@@ -87,6 +93,14 @@ class LessonPanels:
             self.uploads = self._build_files(gui, lesson, actions)
         with text:
             self.text = gui.add_markdown(lesson_markdown(lesson, opened))
+        guide = GUIDES.get(lesson.id)
+        self.study: StudyPanel | None = None
+        with study:
+            if guide is None:
+                gui.add_markdown("No exercises for this lesson yet.")
+            else:
+                self.study = StudyPanel(gui, lesson.id, guide, progress or StudyProgress(),
+                                        actions.on_check, actions.on_reset_study)
         with qp:
             self.equations = gui.add_html("")
             self.extra = gui.add_html("")
@@ -172,6 +186,10 @@ class LessonPanels:
                                         hint="The run so far, as the plots show it, with the "
                                              "parameters that reproduce it")
             down.on_click(lambda e: actions.on_download(str(e.target.value)))
+            replay = gui.add_button("Export replay", icon=viser.Icon.MOVIE,
+                                    hint="One HTML file that replays this run's scene in "
+                                         "any browser, offline, with no server")
+            replay.on_click(lambda _: actions.on_replay())
         return uploads
 
     def _build_controls(self, gui: viser.GuiApi, lesson: Lesson, on_change: OnChange) -> None:

@@ -87,6 +87,7 @@ class Shell:
         self.side.dock_left()
         self.side.set_width(SIDE_PX)
         self.text_tab = self.side.add_tab("Lesson", viser.Icon.BOOK)
+        self.study_tab = self.side.add_tab("Study", viser.Icon.SCHOOL)
         self.plot_panel = gui.add_panel()
         self.plot_panel.dock_below(self.side)
         self.plot_tab = self.plot_panel.add_tab("Plots", viser.Icon.CHART_LINE)
@@ -102,8 +103,8 @@ class Shell:
         floating live QP starts minimized (its bar reopens it)."""
         if not NARROW_PX > width > 0:
             return
-        self.gui.main_panel.set_width(max(260, min(CONTROLS_PX, round(0.3 * width))))
-        self.side.set_width(max(280, min(SIDE_PX, round(0.36 * width))))
+        self.gui.main_panel.set_width(max(240, min(CONTROLS_PX, round(0.3 * width))))
+        self.side.set_width(max(260, min(SIDE_PX, round(0.34 * width))))
         self.qp_panel.minimize()
 
     def select(self, title: str) -> None:

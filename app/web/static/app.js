@@ -5,7 +5,8 @@
  * to the server like any other edit. The server treats every message as untrusted input.
  * Server -> page: the session writes attributes on a hidden ".cbf-state" element.
  *
- *   boot    {query, width, height}   once, when the bridge appears: ?lesson=...&gamma=...
+ *   boot    {query, width, height}   once per session, when its bridge appears:
+ *                                    ?lesson=...&gamma=...
  *   ready   {open}                   the lesson text of open #N has rendered: start playing
  *                                    (sent again every second until data-started says N)
  *   key     {key}                    space / reset / step / back, outside text fields
@@ -22,6 +23,7 @@
   let bridge = null;
   let count = 0;
   let booted = false;
+  let bootedWith = null;  // the bridge input boot went through: a reconnect brings a new one
   let readyFor = null;
   let readyTimer = null;
   document.title = "CBF Lab";
@@ -51,10 +53,22 @@
     return true;
   }
 
+  // After a reconnect (the server restarted, the network dropped) viser rebuilds the GUI for
+  // a new session: a new bridge input. That session boots from the address bar too, which
+  // has followed the lesson and its parameters, so the tab comes back where it was.
   function boot() {
+    const current = findBridge();
+    if (current !== null) {
+      if (current !== bootedWith) booted = false;
+      bridge = current;
+    }
     if (booted) return;
     if (send("boot", { query: location.search.slice(1, 2001), width: innerWidth,
-                       height: innerHeight })) booted = true;
+                       height: innerHeight })) {
+      booted = true;
+      bootedWith = bridge;
+      readyFor = null;
+    }
   }
 
   function state() { return document.querySelector(".cbf-state"); }
@@ -149,7 +163,7 @@
     pending = true;
     requestAnimationFrame(() => {
       pending = false;
-      if (!booted) boot();
+      boot();
       followState();
       nameControls();
     });
