@@ -51,14 +51,18 @@ def test_a_server_path_as_recording_reads_nothing(server):
         for path in ("/etc/passwd", "/proc/self/environ", "../../../etc/passwd", "~root"):
             await tab.set(label, path)
         await asyncio.sleep(1.0)
+        # read the session while the tab is connected: a closed tab's session is gone
+        session = await asyncio.to_thread(sessions_of(s).wait_for_one, 30.0)
+        with session.lock:
+            seen = (session.lesson.id, session.lesson.p["recording"],
+                    list(session.notifier.notifications))
         await tab.close()
-        return tab
+        return tab, seen
 
-    tab = asyncio.run(visit())
-    session = sessions_of(s).wait_for_one()
-    assert session.lesson.id == HumanReplay.id
-    assert session.lesson.p["recording"] == "box_carry.csv"  # the run kept its recording
+    tab, (lesson_id, recording, notes) = asyncio.run(visit())
+    assert lesson_id == HumanReplay.id
+    assert recording == "box_carry.csv"  # the run kept its recording
     said = " ".join(str(n) for n in tab.notifications) + " ".join(
-        f"{t} {b}" for t, b in session.notifier.notifications)
+        f"{t} {b}" for t, b in notes)
     assert "not a known recording" in said
     assert "root:" not in said and "PATH=" not in said and "HOME=" not in said

@@ -4,6 +4,7 @@ marked, lesson 5 shows the person and the box, uploads name what they refuse."""
 
 from __future__ import annotations
 
+import asyncio
 import json
 import time
 from types import SimpleNamespace
@@ -177,13 +178,35 @@ def test_malformed_bridge_messages_are_ignored(text):
 
 def test_a_malformed_message_from_the_page_changes_nothing(make_session):
     s = make_session("disk-2d", start_after=60.0)
-    handle = s.bridge.input
-    handle._impl.value = '{"kind": "ready", "open": 1, "oops": ['  # as a browser edit
-    for cb in handle._impl.update_cb:
-        cb(SimpleNamespace(client=object(), client_id=1, target=handle))
-    assert s.bridge.ignored == 1 and s.playback.waiting and not s.notifier.errors
+    _browser_edit(s, '{"kind": "ready", "open": 1, "oops": [')
+    _until(lambda: s.bridge.ignored == 1)
+    assert s.playback.waiting and not s.notifier.errors
     assert query_lesson("lesson=disk-2d", ["disk-2d"]) == "disk-2d"
     assert query_lesson("lesson=nope&lesson=disk-2d", ["disk-2d"]) is None
+
+
+def _browser_edit(session, text: str) -> None:
+    """What viser does with an edit of the bridge input: store the value, then call the
+    callbacks on its event loop (ours is a coroutine, which reads the value at once)."""
+    handle = session.bridge.input
+    handle._impl.value = text
+    for cb in handle._impl.update_cb:
+        asyncio.run(cb(SimpleNamespace(client=object(), client_id=1, target=handle)))
+
+
+def _until(predicate, timeout: float = 10.0) -> None:
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.02)
+
+
+def test_two_page_messages_in_quick_succession_are_both_acted_on_in_order(make_session):
+    s = make_session("phase-plane", start_after=60.0)
+    _browser_edit(s, json.dumps({"n": 1, "kind": "boot", "query": "lesson=disk-2d&gamma=7"}))
+    _browser_edit(s, json.dumps({"n": 2, "kind": "ready", "open": str(s.opened + 1)}))
+    _until(lambda: s.lesson.id == "disk-2d" and not s.playback.waiting)
+    assert s.lesson.p["gamma"] == 7.0 and s.bridge.ignored == 0
 
 
 # -- violations, ghosts, lesson 5 ------------------------------------------------------------------

@@ -9,8 +9,10 @@ nodes (``drag.py``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
+import numpy as np
 import viser
 
 from lessons.core.scene import Element, Group, Polyline, Robot, Scene
@@ -27,6 +29,19 @@ ROOT = "/lesson"
 class _Node:
     fingerprint: tuple
     handle: viser.SceneNodeHandle
+    live: dict[str, Any] = field(default_factory=dict)  # the live values last assigned
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Exactly the value assigned last time (viser would compare it with ``allclose``, which
+    costs tens of µs per property, on every node, every frame)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b))
+    try:
+        return bool(a == b) and type(a) is type(b)
+    except (TypeError, ValueError):
+        return False
 
 
 class SceneRenderer:
@@ -116,10 +131,13 @@ class SceneRenderer:
             visible = live.pop("visible", True)
             handle = getattr(self.api, spec.method)(path, **spec.fixed, **live)
             handle.visible = visible
-            self._nodes[path] = _Node(fp, handle)
+            self._nodes[path] = _Node(fp, handle, dict(spec.live))
             return handle
         for key, value in spec.live.items():
+            if key in node.live and _same(node.live[key], value):
+                continue
             setattr(node.handle, key, value)
+            node.live[key] = value
         return node.handle
 
     def _robot(self, el: Robot, throttle: bool = False, ghost: int = 0) -> str:

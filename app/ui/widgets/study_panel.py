@@ -50,7 +50,7 @@ def notices_markdown(guide: Guide) -> str:
 
 
 def outcome_markdown(prediction: str, outcome: Outcome) -> str:
-    verdict = "✅ **Right.**" if outcome.correct else "❌ **Not quite.**"
+    verdict = "**Right.**" if outcome.correct else "**Not quite.**"
     return markdown_with_math(f"{verdict} You said *{prediction}*; the lesson's answer: "
                               f"**{outcome.answer}**.\n\n{outcome.detail}")
 
@@ -108,7 +108,7 @@ class StudyPanel:
         self.results[exercise_id].content = "*Checking: the lesson is running…*"
 
     def refused(self, exercise_id: str, message: str) -> None:
-        self.results[exercise_id].content = f"⚠️ {html.escape(message)}"
+        self.results[exercise_id].content = f"**Cannot check:** {html.escape(message)}"
 
     def refresh(self, clear_inputs: bool = False) -> None:
         """Show the tab's recorded verdicts for this lesson and the progress line;
