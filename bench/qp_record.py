@@ -74,7 +74,9 @@ def record(lesson_id: str, assignments: list[str] | None = None) -> QPSet:
     ids: dict[int, int] = {}
     orig = SafetyFilter.solve
 
-    def solve(filt, u_ref, A, b, H=None, use_shortcut=True):
+    def solve(filt, u_ref, A, b, H=None, use_shortcut=True, cone=None):
+        if cone is not None:  # a cone step is no QP for quadprog: solved, not recorded
+            return orig(filt, u_ref, A, b, H=H, use_shortcut=use_shortcut, cone=cone)
         sid = ids.setdefault(id(filt), len(ids))
         rows.append((sid, filt.m, filt.k, filt.W.copy(), np.array(u_ref, float),
                      np.array(A, float), np.array(b, float),
