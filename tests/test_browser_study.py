@@ -102,7 +102,7 @@ def test_an_exercise_checked_wrong_then_right_from_the_study_tab(open_at):
         _wait(lambda a=answer: session.panels.study.inputs["form"].value == a,
               what="the answer to arrive")
         check.click()
-        _wait(lambda a=answer: (session.progress.get("disk-2d", "form") or ("",))[0] == a,
+        _wait(lambda a=answer: (session.study.progress.get("disk-2d", "form") or ("",))[0] == a,
               timeout=60, what="the check")
         page.get_by_text(verdict, exact=True).first.wait_for(state="visible", timeout=10_000)
     progress = page.locator(".cbf-progress").first

@@ -52,25 +52,25 @@ def test_an_exercise_checked_right_then_wrong_and_the_progress_kept_and_reset(ma
     assert s.check_exercise("form", right)
     assert "Checking" in panel.results["form"].content
     assert not s.check_exercise("form", right)  # one check per exercise at a time
-    _wait(lambda: s.progress.get("disk-2d", "form") is not None)
+    _wait(lambda: s.study.progress.get("disk-2d", "form") is not None)
     assert "Right" in panel.results["form"].content and "closest distance" in \
         panel.results["form"].content
     assert 'data-right="1" data-total="2"' in panel.summary.content
 
     assert s.check_exercise("form", wrong)
-    _wait(lambda: s.progress.get("disk-2d", "form")[0] == wrong)
+    _wait(lambda: s.study.progress.get("disk-2d", "form")[0] == wrong)
     assert "Not quite" in panel.results["form"].content and right in \
         panel.results["form"].content
     assert 'data-right="0"' in panel.summary.content
 
     gamma = GUIDES["disk-2d"].exercise("gamma")
     assert s.check_exercise("gamma", gamma.check(gamma.choices[0]).answer)
-    _wait(lambda: s.progress.get("disk-2d", "gamma") is not None)
+    _wait(lambda: s.study.progress.get("disk-2d", "gamma") is not None)
     s.open_lesson("phase-plane")
     s.open_lesson("disk-2d")  # the verdicts belong to the tab, not to the panel
     assert "Right" in s.panels.study.results["gamma"].content
     s.reset_study()
-    assert s.progress.done == {} and s.panels.study.results["gamma"].content == ""
+    assert s.study.progress.done == {} and s.panels.study.results["gamma"].content == ""
 
 
 def test_a_malformed_prediction_is_refused_with_the_reason(make_session):
@@ -80,7 +80,7 @@ def test_a_malformed_prediction_is_refused_with_the_reason(make_session):
     assert "enter a number" in panel.results["breaks"].content
     assert not s.check_exercise("breaks", "nan")
     assert not s.check_exercise("no-such-exercise", "1")
-    assert s.progress.done == {}
+    assert s.study.progress.done == {}
 
 
 def test_a_page_address_opens_the_lesson_with_its_parameters(make_session):

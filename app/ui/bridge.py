@@ -42,6 +42,8 @@ from urllib.parse import parse_qs, urlencode
 
 import viser
 
+from lessons.core.params import ParamError, ParamSet
+
 log = logging.getLogger(__name__)
 
 LABEL = "cbf-bridge"
@@ -144,6 +146,19 @@ def read_query(query: str, known: Iterable[str]) -> tuple[str | None, dict[str, 
 def query_lesson(query: str, known: Iterable[str]) -> str | None:
     """The lesson a page address asks for (``lesson=ID``), if it is one of ``known``."""
     return read_query(query, known)[0]
+
+
+def link_values(params: ParamSet, values: Mapping[str, str]
+                ) -> tuple[dict[str, Any], list[str]]:
+    """A link's parameters read as typed text: (the valid values, a line per refused one)."""
+    good: dict[str, Any] = {}
+    bad: list[str] = []
+    for name, text in values.items():
+        try:
+            good |= params.parse_assignments([f"{name}={text}"])
+        except ParamError as err:
+            bad.append(f"{err.name[:64]}: {err.message}")
+    return good, bad[:8]
 
 
 def link_query(lesson_id: str, changed: Mapping[str, str]) -> str:

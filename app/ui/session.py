@@ -23,7 +23,7 @@ Public surface (what a face, a tool or a test may call):
 and its collaborators, each testable alone: ``playback`` (clock, speed, stepping, seeking,
 recomputing, waiting for the page), ``view`` (renderer, backdrop, camera), ``shell`` and
 ``panels`` (widgets), ``frames`` (what a frame sends, when), ``bridge`` (the page script),
-``jobs`` (comparison runs, sweep), ``checks`` (exercise checks), ``notifier`` (errors),
+``jobs`` (comparison runs, sweep), ``study`` (exercise checks and progress), ``notifier`` (errors),
 ``files`` (uploads, downloads, replays).
 
 A lesson opens *waiting* and plays once the page says its text has rendered (or after
@@ -47,16 +47,15 @@ from typing import Any
 import viser
 
 import lessons
-from lessons import study
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError
 from lessons.core.scene import Polyline
 
-from .bridge import PageActions, PageBridge, link_query
+from .bridge import PageActions, PageBridge, link_query, link_values
 from .edits import Before, recompute_to, scene_params
 from .files import Refused, TabFiles, export_run
 from .frames import FrameDrawer
-from .jobs.study_checks import StudyChecks
+from .jobs.study_checks import TabStudy
 from .jobs.tab_jobs import TabJobs
 from .notifier import Notifier
 from .playback import STEP_BUTTON_S, FrameLoop, Playback
@@ -64,7 +63,7 @@ from .scene.drag import parameter_drags
 from .scene.view import SceneView
 from .widgets.panels import LessonPanels, PanelActions
 from .widgets.shell import QP_RESERVE_PX, Shell, ShellActions
-from .widgets.study_panel import StudyPanel, StudyProgress
+from .widgets.study_panel import StudyPanel
 from .widgets.style import apply_theme
 
 log = logging.getLogger(__name__)
@@ -97,9 +96,8 @@ class Session:
             self.jobs = TabJobs(self.lock, on_result=self._invalidate,
                                 on_error=self.notifier.report)
             self.files = TabFiles(client, self.notifier)
-            self.progress = StudyProgress()
-            self.checks = StudyChecks(self.lock, self.progress, self._checked,
-                                      self._check_failed)
+            self.study = TabStudy(self.lock, self._study_panel,
+                                  lambda exc, what: self.notifier.fail(exc, what, stop=False))
             titles = {lid: cls.title for lid, cls in self.registry.items()}
             self.shell = Shell(client.gui, titles, first, ShellActions(
                 self.open_lesson, self.play_pause, self.step_once, self.reset, self.set_speed),
@@ -131,7 +129,7 @@ class Session:
         """Stop the loop, the comparison runs and any sweep."""
         self.loop.stop(timeout)
         self.jobs.close(timeout)
-        self.checks.close()
+        self.study.close()
         self.files.close()
 
     @property
@@ -160,7 +158,7 @@ class Session:
         self.panels = LessonPanels(self.shell, lesson, self._panel_actions(),
                                    self.jobs.compare_on, opened=self.opened,
                                    trails=self.view.renderer.show_trails if trails else None,
-                                   progress=self.progress)
+                                   progress=self.study.progress)
         self.shell.select(lesson.title)
         self.notifier.clear()
         self.view.open(scene)
@@ -175,20 +173,15 @@ class Session:
                          self.panels.log_slider_labels)
 
     def _apply_link(self, values: dict[str, str]) -> None:
-        """Parameters a page address carries (``&gamma=20``): each is read and validated like
-        a typed value; the valid ones are applied together, the others named in one notice."""
+        """Parameters a page address carries (``&gamma=20``), read and validated like typed
+        values; the valid ones apply together, the others are named in one notice."""
         with self.lock:
-            good, bad = {}, []
-            for name, text in values.items():
-                try:
-                    good |= self.lesson.params.parse_assignments([f"{name}={text}"])
-                except ParamError as err:
-                    bad.append(f"{err.name[:64]}: {err.message}")
+            good, bad = link_values(self.lesson.params, values)
             if good:
                 self.apply(good)
             if bad:
                 self.notifier.notify("Some parameters of the link were not used",
-                                     "\n".join(bad[:8]), color="yellow")
+                                     "\n".join(bad), color="yellow")
 
     def _page_ready(self, opened: str) -> None:
         """The page rendered the text of opening ``opened``: if it is still the open lesson,
@@ -303,48 +296,18 @@ class Session:
 
     # -- study ----------------------------------------------------------------------------------
     def check_exercise(self, exercise_id: str, prediction: str) -> bool:
-        """Check a prediction for an exercise of the open lesson in the background; False
-        (and the reason shown) if it is malformed or that exercise is being checked."""
+        """Check a prediction for an exercise of the open lesson in the background (Study
+        tab); False, and the reason shown, if it cannot be checked now."""
         with self.lock:
-            guide = study.GUIDES.get(self.lesson.id)
-            panel = self.panels.study if self.panels is not None else None
-            try:
-                exercise = guide.exercise(exercise_id) if guide is not None else None
-            except KeyError:
-                exercise = None
-            if exercise is None or panel is None:
-                return False
-            try:
-                value = exercise.parse(prediction)
-            except study.PredictionError as err:
-                panel.refused(exercise_id, str(err))
-                return False
-            if not self.checks.start(self.lesson.id, exercise_id, value, prediction[:80]):
-                return False
-            panel.checking(exercise_id)
-            return True
+            return self.study.check(self.lesson.id, exercise_id, prediction)
+
+    def reset_study(self) -> None:
+        with self.lock:
+            self.study.reset(self.lesson.id)
 
     def _study_panel(self, lesson_id: str) -> StudyPanel | None:
         panel = self.panels.study if self.panels is not None else None
         return panel if panel is not None and panel.lesson_id == lesson_id else None
-
-    def _checked(self, lesson_id: str, exercise_id: str) -> None:
-        panel = self._study_panel(lesson_id)  # the checks call this under the lock
-        if panel is not None:
-            panel.refresh()
-
-    def _check_failed(self, lesson_id: str, exercise_id: str, exc: BaseException) -> None:
-        self.notifier.fail(exc, "The exercise could not be checked", stop=False)
-        panel = self._study_panel(lesson_id)
-        if panel is not None:
-            panel.refused(exercise_id, "The check failed; try again.")
-
-    def reset_study(self) -> None:
-        """Forget the tab's verdicts in every lesson."""
-        with self.lock:
-            self.progress.reset()
-            if self.panels is not None and self.panels.study is not None:
-                self.panels.study.refresh(clear_inputs=True)
 
     def start_sweep(self) -> bool:
         """Start "find where it breaks" in the background; False if it cannot start now."""

@@ -1,10 +1,10 @@
-"""Exercise checks of one tab, on the shared job runner.
+"""A tab's exercises: predictions read and checked on the shared job runner, verdicts kept.
 
 A check runs a lesson's exercise scenario headless (0.05-6 s), so it goes to a worker process
 like the comparison runs. One check per exercise is in flight at a time: pressing Check again
 while it runs does nothing. The verdict is recorded in the tab's progress whatever the tab
-shows by then (a student who switched lessons still gets the credit); ``on_done`` is told,
-under the session lock, so the panel can show it if that lesson is still open.
+shows by then (a student who switched lessons still gets the credit), and shown if that
+lesson's Study panel is still open. Everything here runs under the session lock.
 """
 
 from __future__ import annotations
@@ -17,32 +17,43 @@ from lessons import study
 from lessons.study import Outcome
 
 from ... import jobs
-from ..widgets.study_panel import StudyProgress
+from ..widgets.study_panel import StudyPanel, StudyProgress
 
-Done = Callable[[str, str], None]  # (lesson id, exercise id), the verdict is in the progress
-Failed = Callable[[str, str, BaseException], None]  # (lesson id, exercise id, error)
+PanelFor = Callable[[str], StudyPanel | None]  # the open Study panel of a lesson, if any
+Failed = Callable[[BaseException, str], None]  # (error, what failed): the tab's notifier
 
 
-class StudyChecks:
-    def __init__(self, lock: threading.RLock, progress: StudyProgress, on_done: Done,
-                 on_error: Failed) -> None:
+class TabStudy:
+    def __init__(self, lock: threading.RLock, panel_for: PanelFor, on_error: Failed) -> None:
         self.lock = lock
-        self.progress = progress
-        self.on_done = on_done
+        self.panel_for = panel_for
         self.on_error = on_error
+        self.progress = StudyProgress()
         self.flying: set[tuple[str, str]] = set()
         self.closed = False
 
-    def start(self, lesson_id: str, exercise_id: str, prediction: object, shown: str) -> bool:
-        """Run one check; False if that exercise is being checked already. ``prediction`` has
-        been parsed by the exercise; ``shown`` is how the student entered it."""
-        key = (lesson_id, exercise_id)
+    def check(self, lesson_id: str, exercise_id: str, prediction: str) -> bool:
+        """Check a prediction in the background; False (and the reason shown) if it is
+        malformed, the exercise unknown, or that exercise is being checked already."""
         with self.lock:
-            if key in self.flying or self.closed:
+            panel = self.panel_for(lesson_id)
+            guide = study.GUIDES.get(lesson_id)
+            try:
+                exercise = guide.exercise(exercise_id) if guide is not None else None
+            except KeyError:
+                exercise = None
+            key = (lesson_id, exercise_id)
+            if exercise is None or panel is None or key in self.flying or self.closed:
+                return False
+            try:
+                value = exercise.parse(prediction)
+            except study.PredictionError as err:
+                panel.refused(exercise_id, str(err))
                 return False
             self.flying.add(key)
-        job = jobs.runner().submit(study.check, lesson_id, exercise_id, prediction)
-        job.add_done_callback(lambda f: self._landed(key, shown, f))
+            panel.checking(exercise_id)
+        job = jobs.runner().submit(study.check, lesson_id, exercise_id, value)
+        job.add_done_callback(lambda f: self._landed(key, prediction[:80], f))
         return True
 
     def _landed(self, key: tuple[str, str], shown: str, job: Future[Outcome]) -> None:
@@ -50,13 +61,25 @@ class StudyChecks:
             self.flying.discard(key)
             if self.closed:
                 return
+            panel = self.panel_for(key[0])
             try:
                 outcome = job.result()
             except Exception as exc:  # a crashed worker: say so, the tab goes on
-                self.on_error(*key, exc)
+                self.on_error(exc, "The exercise could not be checked")
+                if panel is not None:
+                    panel.refused(key[1], "The check failed; try again.")
                 return
             self.progress.record(*key, shown, outcome)
-            self.on_done(*key)
+            if panel is not None:
+                panel.refresh()
+
+    def reset(self, lesson_id: str) -> None:
+        """Forget the tab's verdicts in every lesson."""
+        with self.lock:
+            self.progress.reset()
+            panel = self.panel_for(lesson_id)
+            if panel is not None:
+                panel.refresh(clear_inputs=True)
 
     def close(self) -> None:
         with self.lock:
