@@ -73,56 +73,85 @@ class QuadraticCone:
 
 
 def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
-            mu0: float = 0.0) -> tuple[np.ndarray, float] | None:
+            mu0: float = 0.0, violated: bool = False) -> tuple[np.ndarray, float] | None:
     """argmin ½(u - r)ᵀdiag(w)(u - r) subject to the cone alone, and its multiplier μ
     (``w`` None: unit weights).
 
     Stationarity gives (W + μMᵀM) u = W r + μ(g - Mᵀy0); in ũ = W^½u and the eigenbasis of
     M̃ᵀM̃ (M̃ = M W^-½) every coordinate is z_i(μ) = (ρ_i - μe_i)/(1 + μλ_i), and the cone's
     violation φ(μ) = Σ ½λ_i z_i² + e_i z_i + κ is convex and falls monotonically in μ, so
-    Newton's method from a point left of the root climbs to it without overshooting (a bracket
-    guards the rest). The few numbers are iterated as plain floats: numpy's per-call cost would
-    dominate. None when no point meets the cone."""
+    Newton's method from a point left of the root climbs to it without overshooting, and one
+    Newton step from a point right of it lands left of it (a bracket guards the rest). The
+    last step's μ is where Newton starts, on either side. The few numbers are iterated as
+    plain floats: numpy's per-call cost would dominate. ``violated``: the caller has seen r
+    violate the cone (φ(0) > 0), so φ(0) is not evaluated again. None when no point meets the
+    cone."""
     unit = w is None
     s = 1.0 if unit else 1.0 / np.sqrt(w)
     Mt = cone.M if unit else cone.M * s
     lam_a, V, info = dsyevd(Mt.T @ Mt)  # LAPACK directly: half numpy.linalg.eigh's overhead
     if info != 0:
         return None
-    Vt = V.T
-    rho_a = Vt @ (r if unit else r / s)
-    e_a = Vt @ (Mt.T @ cone.y0 - (cone.g if unit else cone.g * s))
-    kappa = 0.5 * float(cone.y0 @ cone.y0) - cone.s0
-    lam = [max(x, 0.0) for x in lam_a.tolist()]
-    rho, e = rho_a.tolist(), e_a.tolist()
-    c = [ei + li * ri for ei, li, ri in zip(e, lam, rho, strict=True)]  # φ' = -Σ c²/(1+μλ)³
-    terms = list(zip(lam, rho, e, c, strict=True))
+    y0 = cone.y0
+    rho = (r if unit else r / s) @ V
+    e = (y0 @ Mt - (cone.g if unit else cone.g * s)) @ V
+    kappa = 0.5 * float(y0 @ y0) - cone.s0
+    terms = _secular_terms(lam_a.tolist(), rho.tolist(), e.tolist())
+    found = _secular_root(terms, kappa, mu0, violated)
+    if found is None:
+        return None
+    mu = found
+    z = [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in terms]
+    u = V @ np.array(z)
+    return (u if unit else u * s), mu
 
-    def phi(mu: float) -> tuple[float, float]:
-        val, der = kappa, 0.0
-        for li, ri, ei, ci in terms:
-            q = 1.0 / (1.0 + mu * li)
-            z = (ri - mu * ei) * q
-            val += z * (0.5 * li * z + ei)
-            der -= ci * ci * q * q * q
-        return val, der
 
-    val, der = phi(0.0)
-    if val <= 0.0:
-        return r.copy(), 0.0
-    big = max(lam)
-    if not any(ei != 0.0 for li, _, ei, _ in terms if li <= 1e-14 * big):
-        lowest = kappa - 0.5 * sum(ei * ei / li for li, _, ei, _ in terms if li > 1e-14 * big)
-        if lowest > 0.0:  # φ(∞), the least violation any point reaches, is still positive
-            return None
+def _secular_terms(lam: list[float], rho: list[float], e: list[float]) -> list[tuple]:
+    """(λ_i, ρ_i, e_i, c_i) per eigen-coordinate, λ clipped at 0 (round-off), c_i = e_i + λ_iρ_i
+    the factor of φ'(μ) = -Σ c_i²/(1 + μλ_i)³."""
+    out = []
+    for li, ri, ei in zip(lam, rho, e, strict=True):
+        li = li if li > 0.0 else 0.0
+        out.append((li, ri, ei, ei + li * ri))
+    return out
+
+
+def _phi(terms: list[tuple], kappa: float, mu: float) -> tuple[float, float]:
+    """φ(μ) and φ'(μ)."""
+    val, der = kappa, 0.0
+    for li, ri, ei, ci in terms:
+        q = 1.0 / (1.0 + mu * li)
+        z = (ri - mu * ei) * q
+        val += z * (0.5 * li * z + ei)
+        der -= ci * ci * q * q * q
+    return val, der
+
+
+def _secular_root(terms: list[tuple], kappa: float, mu0: float,
+                  violated: bool = False) -> float | None:
+    """The multiplier μ >= 0 with φ(μ) = 0 (0 when φ(0) <= 0), or None when no μ reaches
+    it (φ(∞) > 0: the cone is empty) or the iteration fails. φ(0) is evaluated only when
+    neither ``violated`` nor φ(μ0) > 0 (φ falls in μ) already says it is positive."""
     lo, hi, mu = 0.0, math.inf, 0.0
     if mu0 > 0.0:
-        v0, d0 = phi(mu0)
-        if v0 > 0.0:
-            lo, mu, val, der = mu0, mu0, v0, d0
+        mu, (val, der) = mu0, _phi(terms, kappa, mu0)
+        if val > 0.0:
+            lo = mu0
         else:
             hi = mu0
-    tol = 1e-13 * (1.0 + abs(kappa) + sum(abs(ei * ri) for ei, ri in zip(e, rho, strict=True)))
+            if not violated and _phi(terms, kappa, 0.0)[0] <= 0.0:
+                return 0.0
+    else:
+        val, der = _phi(terms, kappa, 0.0)
+        if val <= 0.0:
+            return 0.0
+    big = max(t[0] for t in terms)
+    small = 1e-14 * big
+    if hi == math.inf and not any(ei != 0.0 for li, _, ei, _ in terms if li <= small):
+        lowest = kappa - 0.5 * sum(ei * ei / li for li, _, ei, _ in terms if li > small)
+        if lowest > 0.0:  # φ(∞), the least violation any point reaches, is still positive
+            return None
+    tol = 1e-13 * (1.0 + abs(kappa) + sum(abs(ei * ri) for _, ri, ei, _ in terms))
     for _ in range(100):
         if abs(val) <= tol or der >= 0.0 or mu > 1e150:
             break
@@ -130,7 +159,7 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
         if not lo <= step <= hi or step == mu:
             step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * mu, 1.0)
         mu = step
-        val, der = phi(mu)
+        val, der = _phi(terms, kappa, mu)
         if val > 0.0:
             lo = mu
         else:
@@ -139,9 +168,13 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
             break
     if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):
         return None
-    z = [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in terms]
-    u = V @ np.array(z)
-    return (u if unit else u * s), mu
+    return mu
+
+
+def _in_box(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """lo <= u <= hi up to 1e-12, compared as plain floats (cheaper than four numpy calls)."""
+    return all(a - 1e-12 <= x <= c + 1e-12
+               for x, a, c in zip(u.tolist(), lo.tolist(), hi.tolist(), strict=True))
 
 
 class ConeQP:
@@ -160,18 +193,18 @@ class ConeQP:
               shortcut: bool = True) -> tuple[np.ndarray, str]:
         """(u, status) for min ½(u - r)ᵀdiag(w)(u - r) s.t. A u >= b, lo <= u <= hi, cone.
         ``shortcut=False`` goes straight to clarabel (benchmarks, cross-checks)."""
-        tol_rows = _FEAS * (1.0 + np.abs(b))
+        tol_rows = _FEAS * (1.0 + np.abs(b)) if len(b) else b
         tol_cone = _FEAS * cone.scale()
         if not shortcut:
             return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
         u0 = np.minimum(np.maximum(r, lo), hi)
         if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
             return u0, SHORTCUT
-        found = project(cone, r, None if self._unit(w) else w, self._mu)
+        inside = bool((u0 == r).all())  # then r itself violates the cone (φ(0) > 0)
+        found = project(cone, r, None if self._unit(w) else w, self._mu, violated=inside)
         if found is not None:
             u1, mu = found
-            if ((u1 >= lo - 1e-12).all() and (u1 <= hi + 1e-12).all()
-                    and self._holds(u1, A, b, tol_rows)):
+            if _in_box(u1, lo, hi) and self._holds(u1, A, b, tol_rows):
                 self._mu = mu
                 return np.minimum(np.maximum(u1, lo), hi), SHORTCUT
         return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
