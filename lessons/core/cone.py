@@ -23,12 +23,13 @@ the cone, with the same exactness rule as the rest of the filter:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import clarabel
 import numpy as np
-from scipy.linalg.lapack import dsyevd
+from scipy.linalg.lapack import dsyev
 
 from .clarabel_qp import ClarabelQP
 from .filter_result import INFEASIBLE, SHORTCUT, SOLVED, UNCERTIFIED
@@ -49,6 +50,11 @@ class QuadraticCone:
     g: np.ndarray
     name: str = "cone"
 
+    @functools.cached_property
+    def half_yy(self) -> float:
+        """½‖y0‖², which the scale, the projection and the tolerances all need."""
+        return 0.5 * float(self.y0 @ self.y0)
+
     def margin(self, u: np.ndarray) -> float:
         """s0 + g·u - ½‖y0 + M u‖²: >= 0 where the condition holds."""
         y = self.y0 + self.M @ u
@@ -56,7 +62,7 @@ class QuadraticCone:
 
     def scale(self) -> float:
         """The size of the terms, for a relative tolerance."""
-        return 1.0 + abs(self.s0) + 0.5 * float(self.y0 @ self.y0)
+        return 1.0 + abs(self.s0) + self.half_yy
 
     def soc(self) -> tuple[np.ndarray, np.ndarray]:
         """(A_c, b_c) with b_c - A_c u = (s + ½, y, s - ½) in the second-order cone."""
@@ -89,92 +95,100 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
     unit = w is None
     s = 1.0 if unit else 1.0 / np.sqrt(w)
     Mt = cone.M if unit else cone.M * s
-    lam_a, V, info = dsyevd(Mt.T @ Mt)  # LAPACK directly: half numpy.linalg.eigh's overhead
+    lam_a, V, info = dsyev(Mt.T @ Mt)  # LAPACK directly: under half numpy.linalg.eigh's cost
     if info != 0:
         return None
     y0 = cone.y0
     rho = (r if unit else r / s) @ V
     e = (y0 @ Mt - (cone.g if unit else cone.g * s)) @ V
-    kappa = 0.5 * float(y0 @ y0) - cone.s0
-    terms = _secular_terms(lam_a.tolist(), rho.tolist(), e.tolist())
-    found = _secular_root(terms, kappa, mu0, violated)
-    if found is None:
+    kappa = cone.half_yy - cone.s0
+    sec = _Secular(lam_a.tolist(), rho.tolist(), e.tolist(), kappa)
+    mu = sec.root(mu0, violated)
+    if mu is None:
         return None
-    mu = found
-    z = [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in terms]
-    u = V @ np.array(z)
+    u = V @ np.array(sec.z(mu))
     return (u if unit else u * s), mu
 
 
-def _secular_terms(lam: list[float], rho: list[float], e: list[float]) -> list[tuple]:
-    """(λ_i, ρ_i, e_i, c_i) per eigen-coordinate, λ clipped at 0 (round-off), c_i = e_i + λ_iρ_i
-    the factor of φ'(μ) = -Σ c_i²/(1 + μλ_i)³."""
-    out = []
-    for li, ri, ei in zip(lam, rho, e, strict=True):
-        li = li if li > 0.0 else 0.0
-        out.append((li, ri, ei, ei + li * ri))
-    return out
+class _Secular:
+    """φ(μ) in the eigen-coordinates, as plain floats: per coordinate (λ_i, ρ_i, e_i, c_i) with
+    λ clipped at 0 (round-off) and c_i = e_i + λ_iρ_i the factor of φ'(μ) = -Σ c_i²/(1+μλ_i)³,
+    gathered in one pass with the root's tolerance and φ(∞), the least violation any point
+    reaches (None when a flat coordinate sends it to -∞)."""
 
+    def __init__(self, lam: list[float], rho: list[float], e: list[float],
+                 kappa: float) -> None:
+        small = 1e-14 * max(lam[-1], 0.0)  # LAPACK returns the eigenvalues in ascending order
+        terms, scale, least = [], 0.0, kappa
+        for li, ri, ei in zip(lam, rho, e, strict=True):
+            li = li if li > 0.0 else 0.0
+            terms.append((li, ri, ei, ei + li * ri))
+            scale += abs(ei * ri)
+            if li > small:
+                least -= 0.5 * ei * ei / li
+            elif ei != 0.0:
+                least = -math.inf
+        self.terms, self.kappa, self.least = terms, kappa, least
+        self.tol = 1e-13 * (1.0 + abs(kappa) + scale)
 
-def _phi(terms: list[tuple], kappa: float, mu: float) -> tuple[float, float]:
-    """φ(μ) and φ'(μ)."""
-    val, der = kappa, 0.0
-    for li, ri, ei, ci in terms:
-        q = 1.0 / (1.0 + mu * li)
-        z = (ri - mu * ei) * q
-        val += z * (0.5 * li * z + ei)
-        der -= ci * ci * q * q * q
-    return val, der
+    def phi(self, mu: float) -> tuple[float, float]:
+        """φ(μ) and φ'(μ)."""
+        val, der = self.kappa, 0.0
+        for li, ri, ei, ci in self.terms:
+            q = 1.0 / (1.0 + mu * li)
+            z = (ri - mu * ei) * q
+            val += z * (0.5 * li * z + ei)
+            der -= ci * ci * q * q * q
+        return val, der
 
+    def z(self, mu: float) -> list[float]:
+        """The eigen-coordinates of the point at multiplier μ."""
+        return [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in self.terms]
 
-def _secular_root(terms: list[tuple], kappa: float, mu0: float,
-                  violated: bool = False) -> float | None:
-    """The multiplier μ >= 0 with φ(μ) = 0 (0 when φ(0) <= 0), or None when no μ reaches
-    it (φ(∞) > 0: the cone is empty) or the iteration fails. φ(0) is evaluated only when
-    neither ``violated`` nor φ(μ0) > 0 (φ falls in μ) already says it is positive."""
-    lo, hi, mu = 0.0, math.inf, 0.0
-    if mu0 > 0.0:
-        mu, (val, der) = mu0, _phi(terms, kappa, mu0)
-        if val > 0.0:
-            lo = mu0
+    def root(self, mu0: float, violated: bool = False) -> float | None:
+        """The multiplier μ >= 0 with φ(μ) = 0 (0 when φ(0) <= 0), or None when no μ reaches
+        it (φ(∞) > 0: the cone is empty) or the iteration fails. Newton starts at μ0; φ(0) is
+        evaluated only when neither ``violated`` nor φ(μ0) > 0 (φ falls in μ) says it is
+        positive."""
+        phi, tol = self.phi, self.tol
+        lo, hi, mu = 0.0, math.inf, 0.0
+        if mu0 > 0.0:
+            mu, (val, der) = mu0, phi(mu0)
+            if val > 0.0:
+                lo = mu0
+            else:
+                hi = mu0
+                if not violated and phi(0.0)[0] <= 0.0:
+                    return 0.0
         else:
-            hi = mu0
-            if not violated and _phi(terms, kappa, 0.0)[0] <= 0.0:
+            val, der = phi(0.0)
+            if val <= 0.0:
                 return 0.0
-    else:
-        val, der = _phi(terms, kappa, 0.0)
-        if val <= 0.0:
-            return 0.0
-    big = max(t[0] for t in terms)
-    small = 1e-14 * big
-    if hi == math.inf and not any(ei != 0.0 for li, _, ei, _ in terms if li <= small):
-        lowest = kappa - 0.5 * sum(ei * ei / li for li, _, ei, _ in terms if li > small)
-        if lowest > 0.0:  # φ(∞), the least violation any point reaches, is still positive
+        if hi == math.inf and self.least > 0.0:  # no bracket, and no point meets the cone
             return None
-    tol = 1e-13 * (1.0 + abs(kappa) + sum(abs(ei * ri) for _, ri, ei, _ in terms))
-    for _ in range(100):
-        if abs(val) <= tol or der >= 0.0 or mu > 1e150:
-            break
-        step = mu - val / der
-        if not lo <= step <= hi or step == mu:
-            step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * mu, 1.0)
-        mu = step
-        val, der = _phi(terms, kappa, mu)
-        if val > 0.0:
-            lo = mu
-        else:
-            hi = mu
-        if math.isfinite(hi) and hi - lo <= 1e-15 * hi:
-            break
-    if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):
-        return None
-    return mu
+        for _ in range(100):
+            if abs(val) <= tol or der >= 0.0 or mu > 1e150:
+                break
+            step = mu - val / der
+            if not lo <= step <= hi or step == mu:
+                step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * mu, 1.0)
+            mu = step
+            val, der = phi(mu)
+            if val > 0.0:
+                lo = mu
+            else:
+                hi = mu
+            if math.isfinite(hi) and hi - lo <= 1e-15 * hi:
+                break
+        if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):
+            return None
+        return mu
 
 
-def _in_box(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """lo <= u <= hi up to 1e-12, compared as plain floats (cheaper than four numpy calls)."""
-    return all(a - 1e-12 <= x <= c + 1e-12
-               for x, a, c in zip(u.tolist(), lo.tolist(), hi.tolist(), strict=True))
+def _in_box(u: np.ndarray, lo: list[float], hi: list[float], slack: float) -> bool:
+    """lo - slack <= u <= hi + slack, compared as plain floats (cheaper than numpy calls)."""
+    return all(a - slack <= x <= c + slack
+               for x, a, c in zip(u.tolist(), lo, hi, strict=True))
 
 
 class ConeQP:
@@ -182,7 +196,7 @@ class ConeQP:
 
     def __init__(self, m: int, k: int, p: int) -> None:
         self.m, self.k, self.p = m, k, p
-        self._mu = 0.0
+        self._mu = self._mu_before = 0.0  # the multipliers of the last two projections
         self._w: np.ndarray | None = None
         self._w_unit = False
         self._qp: ClarabelQP | None = None
@@ -197,17 +211,27 @@ class ConeQP:
         tol_cone = _FEAS * cone.scale()
         if not shortcut:
             return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
-        u0 = np.minimum(np.maximum(r, lo), hi)
+        box = lo.tolist(), hi.tolist()
+        inside = _in_box(r, *box, 0.0)  # then the clip is r, and if it fails, φ(0) > 0
+        u0 = r.copy() if inside else np.minimum(np.maximum(r, lo), hi)
         if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
             return u0, SHORTCUT
-        inside = bool((u0 == r).all())  # then r itself violates the cone (φ(0) > 0)
-        found = project(cone, r, None if self._unit(w) else w, self._mu, violated=inside)
+        found = project(cone, r, None if self._unit(w) else w, self._guess(), violated=inside)
         if found is not None:
             u1, mu = found
-            if _in_box(u1, lo, hi) and self._holds(u1, A, b, tol_rows):
-                self._mu = mu
+            if _in_box(u1, *box, 1e-12) and self._holds(u1, A, b, tol_rows):
+                self._keep(mu)
                 return np.minimum(np.maximum(u1, lo), hi), SHORTCUT
         return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
+
+    def _guess(self) -> float:
+        """Where Newton starts: the multiplier moves smoothly from step to step, so the last
+        two extrapolate to within a fraction of the change (one Newton step fewer, usually)."""
+        mu, before = self._mu, self._mu_before
+        return max(2.0 * mu - before, 0.0) if before > 0.0 else mu
+
+    def _keep(self, mu: float) -> None:
+        self._mu, self._mu_before = mu, self._mu
 
     def _unit(self, w: np.ndarray) -> bool:
         if self._w is not w:  # the filter's weight array: checked once
@@ -275,7 +299,7 @@ class ConeQP:
                 u = np.minimum(np.maximum(u, lo), hi)
                 if cone.margin(u) < -tol_cone or not self._holds(u, A, b, tol_rows):
                     return None
-                self._mu = mu
+                self._keep(mu)
                 return u
             at_lo = (at_lo & ~wrong_lo) | below
             at_hi = (at_hi & ~wrong_hi) | above

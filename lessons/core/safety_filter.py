@@ -136,6 +136,8 @@ class SafetyFilter:
         self._iters = 0
         self._gap = self._d
         self._cone_qps: dict[int, ConeQP] = {}
+        # A step without rows (a cone alone) shares these empty arrays: nothing to write into.
+        self._no_rows = (np.zeros((0, m)), np.zeros(0))
 
     def set_box(self, u_min, u_max) -> None:
         self.box = Box.of(u_min, u_max, self.m)
@@ -156,7 +158,7 @@ class SafetyFilter:
         """Filter u_ref through what the barrier objects gave: ``rows`` (``Row`` and
         ``RowBlock`` objects, stacked in order into A u >= b) and an optional ``cone``
         (a ``QuadraticCone``). The one place where a lesson's QP is assembled."""
-        A, b = stack(rows) if len(rows) else (np.zeros((0, self.m)), np.zeros(0))
+        A, b = stack(rows) if len(rows) else self._no_rows
         return self.solve(u_ref, A, b, H=H, cone=cone)
 
     def solve(self, u_ref, A, b, H: np.ndarray | None = None,
@@ -253,11 +255,13 @@ class SafetyFilter:
             raise ValueError("a cone constraint needs the filter's diagonal weight, not H")
         m, k = self.m, self.k
         u_ref = np.asarray(u_ref, float).reshape(m)
-        A = np.asarray(A, float).reshape(k, m)
-        b = np.asarray(b, float).reshape(k)
         data = float(u_ref.sum()) + cone.s0 + float(cone.M.sum()) + float(cone.y0 @ cone.g)
         if k:
+            A = np.asarray(A, float).reshape(k, m)
+            b = np.asarray(b, float).reshape(k)
             data += float(A.sum() + b.sum())
+        else:  # no rows: the margins are the shared empty arrays, no arithmetic on them
+            A, b = self._no_rows
         if not math.isfinite(data):
             u = np.clip(np.zeros(m), self.lo, self.hi)
             return FilterResult(u, INVALID, np.zeros(k), np.zeros(k), elapsed_us(t0))
@@ -267,7 +271,7 @@ class SafetyFilter:
             qp = self._cone_qps[p] = ConeQP(m, k, p)
         u, status = qp.solve(u_ref, self.W, A, b, self.lo, self.hi, cone, shortcut=use_shortcut)
         self._prev_infeasible, self._was_infeasible = self._was_infeasible, status == INFEASIBLE
-        return FilterResult(u, status, A @ u - b, b, elapsed_us(t0))
+        return FilterResult(u, status, A @ u - b if k else b, b, elapsed_us(t0))
 
     # -- stages 2 to 5 -----------------------------------------------------------------------
     def _fallback_status(self, u, A, b) -> tuple[str, np.ndarray, np.ndarray]:
