@@ -286,7 +286,8 @@ class SquaredDistance(PointBarrier):
     def through_many(self, P: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h and J_h = 2(p - c)ᵀJ for n points at once: P (n, 3), J (n, 3, m)."""
         d = P - self.center
-        return np.einsum("ij,ij->i", d, d) - self.radius**2, 2.0 * np.einsum("ij,ijk->ik", d, J)
+        # a stacked matmul: einsum's parsing alone costs more than the arithmetic here
+        return (d * d).sum(1) - self.radius**2, 2.0 * (d[:, None, :] @ J)[:, 0]
 
 
 @dataclass(frozen=True)

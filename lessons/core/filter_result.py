@@ -53,7 +53,10 @@ class FilterResult:
 
 def holds(margin: np.ndarray, b: np.ndarray) -> bool:
     """All rows hold up to a relative round-off tolerance (scale computed only if needed)."""
-    if margin.size == 0 or float(margin.min()) >= 0.0:
+    if margin.size <= 16:  # as plain floats (NaN fails the test, as numpy's min would)
+        if all(x >= 0.0 for x in margin.tolist()):
+            return True
+    elif float(margin.min()) >= 0.0:
         return True
     return bool((margin >= -FEAS_TOL * (1.0 + np.abs(b))).all())
 

@@ -102,6 +102,12 @@ _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
 _INFEASIBLE = object()  # marker: infeasibility proven
 
 
+def _total(a: np.ndarray) -> float:
+    """The sum of a 1-D array, for the one finiteness check of a step: as plain floats for the
+    few numbers a step usually has (numpy's sum costs more than the adding)."""
+    return sum(a.tolist()) if a.size <= 16 else float(a.sum())
+
+
 class SafetyFilter:
     """Minimally invasive CBF-QP filter for m inputs and k barrier rows."""
 
@@ -177,9 +183,9 @@ class SafetyFilter:
         C, d = self._C, self._d
         self._prev_infeasible, self._was_infeasible = self._was_infeasible, False
         if use_shortcut:
-            u0 = u_ref if general else u_ref.clip(self.lo, self.hi)
+            u0 = u_ref if general else np.minimum(np.maximum(u_ref, self.lo), self.hi)
             margin = A @ u0 - b
-            finite = math.isfinite(float(margin.sum() + u_ref.sum()))
+            finite = math.isfinite(_total(margin) + _total(u_ref))
         else:
             C[:k] = A
             d[:k] = b

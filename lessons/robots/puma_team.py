@@ -54,11 +54,10 @@ class PumaTeam:
         self.data = self.model.createData()
         self._blocks = [slice(6 * i, 6 * i + 6) for i in range(n)]
         self._xyz = [self.data.oMf[f].translation for f in self._wrists]  # live views
-        nv = self.model.nv
-        lower = np.tril_indices(nv, -1)
-        self._lower = np.ravel_multi_index(lower, (nv, nv))
-        self._upper = np.ravel_multi_index(lower[::-1], (nv, nv))
-        self._M: np.ndarray | None = None
+        lower = np.tril_indices(6, -1)
+        self._lower = np.ravel_multi_index(lower, (6, 6))
+        self._upper = np.ravel_multi_index(lower[::-1], (6, 6))
+        self._D: list[np.ndarray | None] = [None] * n
 
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
         """One pass at joint positions q and velocities v, flat (6n,) or (n, 6)."""
@@ -66,18 +65,7 @@ class PumaTeam:
         pin.computeAllTerms(m, d, q.reshape(-1), v.reshape(-1))
         for f in self._wrists:
             pin.updateFramePlacement(m, d, f)
-        self._M = None
-
-    @property
-    def M(self) -> np.ndarray:
-        """The whole symmetric mass matrix of the pass (Pinocchio fills only its upper
-        triangle), built on first use."""
-        if self._M is None:
-            M = self.data.M.copy()
-            flat = M.reshape(-1)
-            flat[self._lower] = flat[self._upper]
-            self._M = M
-        return self._M
+        self._D = [None] * self.n
 
     def wrists(self) -> np.ndarray:
         """(n, 3) wrist-centre positions."""
@@ -92,10 +80,17 @@ class PumaTeam:
                          for f, b in zip(self._wrists, self._blocks, strict=True)])
 
     def mass_block(self, i: int) -> np.ndarray:
-        """Arm i's joint-space inertia D(q) (6, 6), symmetric, rotor inertia included (a view
-        into ``M``, valid until the next ``update``)."""
-        b = self._blocks[i]
-        return self.M[b, b]
+        """Arm i's joint-space inertia D(q) (6, 6), symmetric, rotor inertia included, built
+        on first use from the block's upper triangle (all Pinocchio fills), valid until the
+        next ``update``."""
+        D = self._D[i]
+        if D is None:
+            b = self._blocks[i]
+            D = self.data.M[b, b].copy()
+            flat = D.reshape(-1)
+            flat[self._lower] = flat[self._upper]
+            self._D[i] = D
+        return D
 
     def nonlinear(self) -> np.ndarray:
         """(n, 6) C(q, q̇)q̇ + G(q) per arm (a view into the pass's data)."""
