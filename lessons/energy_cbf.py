@@ -179,7 +179,7 @@ class EnergyCBF(Lesson):
         self._times: list[float] = []
         self._median = 0.0
         self.h_D = self.kinetic = 0.0
-        self.terms: dict[str, float] = {}
+        self._arm: ArmState | None = None  # the solid arm's state, for its live terms
 
     def _configure(self) -> None:
         p = self.p
@@ -260,8 +260,13 @@ class EnergyCBF(Lesson):
         return res.u
 
     def _report(self, arm: ArmState) -> None:
+        """h_D and the kinetic energy now (the history records them); the terms only when the
+        equation panel reads them (``_extra``), except Gᵀq̇, read now: G is a view into the
+        pass's data, which the next pass overwrites."""
         self.h_D, self.kinetic = self.energy.values(arm)[:2]
-        self.terms = self.energy.terms(arm)
+        if not self.energy.gravity_compensation:
+            self.energy.terms(arm)
+        self._arm = arm
 
     # -- stepping ------------------------------------------------------------------------------
     def _pass(self) -> None:
@@ -292,27 +297,32 @@ class EnergyCBF(Lesson):
             self.live.result = res
         if self.k % 100 == 0 and self._times:  # a running median is not worth a sort per step
             self._median = float(np.median(self._times[-1000:]))
-        u, v = self.U[main], self.V[main]
+        u, v = self.U[main].tolist(), self.V[main].tolist()
         hs = self.h.tolist()
-        self.live.defer_extra(self._extra(hs[main], u.copy(), v.copy()))
+        self.live.defer_extra(self._extra(hs[main], u, v))
         r, r2 = self.r_sum, self.r_sum**2
         gaps = [1e3 * (math.sqrt(max(h + r2, 0.0)) - r) for h in hs]
         by_mode_h, by_mode_gap = [math.nan] * 3, [math.nan] * 3
         for col, h, gap in zip(self._columns, hs, gaps, strict=True):
             by_mode_h[col], by_mode_gap[col] = h, gap
-        e = v - u
-        row = [self.t, *self.Q[main].tolist(), *v.tolist(), *u.tolist(), hs[main], self.h_D,
-               self.kinetic, 1e-3 * gaps[main], gaps[main], math.sqrt(float(e @ e)),
-               *by_mode_h, *by_mode_gap, *self.P[main].tolist(), cost, self._median]
+        row = [self.t, *self.Q[main].tolist(), *v, *u, hs[main], self.h_D, self.kinetic,
+               1e-3 * gaps[main], gaps[main], math.dist(v, u), *by_mode_h, *by_mode_gap,
+               *self.P[main].tolist(), cost, self._median]
         self.history.append(row, res.status if res is not None else "off")
         self._advance()
 
-    def _extra(self, h: float, u: np.ndarray, v: np.ndarray):
+    def _extra(self, h: float, u: list[float], v: list[float]):
         """Each term of the energy condition (the QP after eq. 14) at this step, evaluated only
         when a face reads it."""
-        h_D, kinetic, terms, K, gamma = self.h_D, self.kinetic, self.terms, self.K, self.p["gamma"]
-        return lambda: {"h": h, "h_D": h_D, "kinetic energy": kinetic, **terms,
-                        "−q̇ᵀK q̇_d": -float(v @ (K * u)), "−γ h_D": -gamma * h_D}
+        h_D, kinetic, arm, K, gamma = self.h_D, self.kinetic, self._arm, self.K, self.p["gamma"]
+        energy = self.energy
+
+        def terms() -> dict[str, float]:
+            uk = K * np.array(u)
+            return {"h": h, "h_D": h_D, "kinetic energy": kinetic,
+                    **(energy.terms(arm) if arm is not None else {}),
+                    "−q̇ᵀK q̇_d": -float(np.array(v) @ uk), "−γ h_D": -gamma * h_D}
+        return terms
 
     def _advance(self) -> None:
         """Semi-implicit Euler on the full dynamics of every arm, from the pass's terms."""
