@@ -78,8 +78,8 @@ class QuadraticCone:
         return A, b
 
 
-def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
-            mu0: float = 0.0, violated: bool = False) -> tuple[np.ndarray, float] | None:
+def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None, mu0: float = 0.0,
+            violated: bool = False, slack: float = 0.0) -> tuple[np.ndarray, float] | None:
     """argmin ½(u - r)ᵀdiag(w)(u - r) subject to the cone alone, and its multiplier μ
     (``w`` None: unit weights).
 
@@ -90,8 +90,8 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
     Newton step from a point right of it lands left of it (a bracket guards the rest). The
     last step's μ is where Newton starts, on either side. The few numbers are iterated as
     plain floats: numpy's per-call cost would dominate. ``violated``: the caller has seen r
-    violate the cone (φ(0) > 0), so φ(0) is not evaluated again. None when no point meets the
-    cone."""
+    violate the cone (φ(0) > 0), so φ(0) is not evaluated again; ``slack``: r counts as meeting
+    the cone when φ(0) <= slack (the caller's tolerance). None when no point meets the cone."""
     unit = w is None
     s = 1.0 if unit else 1.0 / np.sqrt(w)
     Mt = cone.M if unit else cone.M * s
@@ -103,9 +103,11 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
     e = (y0 @ Mt - (cone.g if unit else cone.g * s)) @ V
     kappa = cone.half_yy - cone.s0
     sec = _Secular(lam_a.tolist(), rho.tolist(), e.tolist(), kappa)
-    mu = sec.root(mu0, violated)
+    mu = sec.root(mu0, violated, slack)
     if mu is None:
         return None
+    if mu == 0.0:
+        return r.copy(), 0.0
     u = V @ np.array(sec.z(mu))
     return (u if unit else u * s), mu
 
@@ -145,11 +147,11 @@ class _Secular:
         """The eigen-coordinates of the point at multiplier μ."""
         return [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in self.terms]
 
-    def root(self, mu0: float, violated: bool = False) -> float | None:
-        """The multiplier μ >= 0 with φ(μ) = 0 (0 when φ(0) <= 0), or None when no μ reaches
-        it (φ(∞) > 0: the cone is empty) or the iteration fails. Newton starts at μ0; φ(0) is
-        evaluated only when neither ``violated`` nor φ(μ0) > 0 (φ falls in μ) says it is
-        positive."""
+    def root(self, mu0: float, violated: bool = False, slack: float = 0.0) -> float | None:
+        """The multiplier μ >= 0 with φ(μ) = 0 (0 when φ(0) <= slack), or None when no μ
+        reaches it (φ(∞) > 0: the cone is empty) or the iteration fails. Newton starts at μ0;
+        φ(0) is evaluated only when neither ``violated`` nor φ(μ0) > slack (φ falls in μ) says
+        it is too large."""
         phi, tol = self.phi, self.tol
         lo, hi, mu = 0.0, math.inf, 0.0
         if mu0 > 0.0:
@@ -158,11 +160,11 @@ class _Secular:
                 lo = mu0
             else:
                 hi = mu0
-                if not violated and phi(0.0)[0] <= 0.0:
-                    return 0.0
+            if val <= slack and not violated and phi(0.0)[0] <= slack:
+                return 0.0
         else:
             val, der = phi(0.0)
-            if val <= 0.0:
+            if val <= slack:
                 return 0.0
         if hi == math.inf and self.least > 0.0:  # no bracket, and no point meets the cone
             return None
@@ -185,10 +187,16 @@ class _Secular:
         return mu
 
 
-def _in_box(u: np.ndarray, lo: list[float], hi: list[float], slack: float) -> bool:
-    """lo - slack <= u <= hi + slack, compared as plain floats (cheaper than numpy calls)."""
-    return all(a - slack <= x <= c + slack
-               for x, a, c in zip(u.tolist(), lo, hi, strict=True))
+def _fit(u: np.ndarray, lo: list[float], hi: list[float], slack: float) -> np.ndarray | None:
+    """u itself when lo <= u <= hi, its clip when it leaves the box by at most ``slack``,
+    None when by more; compared as plain floats (cheaper than numpy's calls)."""
+    inside = True
+    for x, a, c in zip(u.tolist(), lo, hi, strict=True):
+        if not a <= x <= c:
+            if not a - slack <= x <= c + slack:
+                return None
+            inside = False
+    return u if inside else np.minimum(np.maximum(u, np.array(lo)), np.array(hi))
 
 
 class ConeQP:
@@ -197,6 +205,7 @@ class ConeQP:
     def __init__(self, m: int, k: int, p: int) -> None:
         self.m, self.k, self.p = m, k, p
         self._mu = self._mu_before = 0.0  # the multipliers of the last two projections
+        self._active = False  # the last answer was a projection onto the cone
         self._w: np.ndarray | None = None
         self._w_unit = False
         self._qp: ClarabelQP | None = None
@@ -212,16 +221,26 @@ class ConeQP:
         if not shortcut:
             return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
         box = lo.tolist(), hi.tolist()
-        inside = _in_box(r, *box, 0.0)  # then the clip is r, and if it fails, φ(0) > 0
-        u0 = r.copy() if inside else np.minimum(np.maximum(r, lo), hi)
-        if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
-            return u0, SHORTCUT
-        found = project(cone, r, None if self._unit(w) else w, self._guess(), violated=inside)
+        inside = _fit(r, *box, 0.0) is r  # then the clip is r, and if it fails, φ(0) > 0
+        weights = None if self._unit(w) else w
+        if inside and self._active and self._holds(r, A, b, tol_rows):
+            # The cone held the last answer: project first, and let the projection tell (from
+            # φ(0), to the same tolerance) whether r meets it, instead of a margin beforehand.
+            found = project(cone, r, weights, self._guess(), slack=tol_cone)
+        else:
+            u0 = r.copy() if inside else np.minimum(np.maximum(r, lo), hi)
+            if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
+                self._active = False
+                return u0, SHORTCUT
+            found = project(cone, r, weights, self._guess(), violated=inside)
         if found is not None:
             u1, mu = found
-            if _in_box(u1, *box, 1e-12) and self._holds(u1, A, b, tol_rows):
+            u1 = _fit(u1, *box, 1e-12)
+            if u1 is not None and self._holds(u1, A, b, tol_rows):
                 self._keep(mu)
-                return np.minimum(np.maximum(u1, lo), hi), SHORTCUT
+                self._active = mu > 0.0  # μ = 0: r itself (it met the cone after all)
+                return u1, SHORTCUT
+        self._active = False
         return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
 
     def _guess(self) -> float:

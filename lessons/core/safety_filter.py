@@ -261,7 +261,7 @@ class SafetyFilter:
             raise ValueError("a cone constraint needs the filter's diagonal weight, not H")
         m, k = self.m, self.k
         u_ref = np.asarray(u_ref, float).reshape(m)
-        data = float(u_ref.sum()) + cone.s0 + float(cone.M.sum()) + float(cone.y0 @ cone.g)
+        data = _total(u_ref) + cone.s0 + float(cone.M.sum()) + float(cone.y0 @ cone.g)
         if k:
             A = np.asarray(A, float).reshape(k, m)
             b = np.asarray(b, float).reshape(k)
