@@ -239,25 +239,30 @@ class EnergyCBF(Lesson):
         if mode == "kinematic":
             row = self.clearance.row_at(float(self.h[i]), self.J_h[i], self.condition)
             res = filt.enforce(self.qdot_des, [row])
-            rows = [row]
             if report:
                 self._report(self.arm_state(i, False))
+                self.live.rows = [row]
         else:
             arm = self.arm_state(i, self.condition.discrete)
             if self.condition.discrete:
                 cone = self.energy.cone(arm, self.condition)
                 res = filt.enforce(self.qdot_des, [], cone=cone)
-                h_D = self.energy.values(arm)[0]
-                rows = [self.energy.cone_row(cone, h_D, res.u, self.condition)]
+                if report:  # the cone's tangent row, built when the equation panel reads it
+                    self.live.defer_rows(self._tangent(cone, self.energy.values(arm)[0], res.u))
             else:
-                rows = [self.energy.row(arm, self.condition)]
-                res = filt.enforce(self.qdot_des, rows)
+                row = self.energy.row(arm, self.condition)
+                res = filt.enforce(self.qdot_des, [row])
+                if report:
+                    self.live.rows = [row]
             if report:
                 self._report(arm)
         self.results[mode] = res
-        if report:
-            self.live.rows = rows
         return res.u
+
+    def _tangent(self, cone, h_D: float, u: np.ndarray):
+        """The discrete energy condition's row for the equation panel, built on demand."""
+        energy, cond = self.energy, self.condition
+        return lambda: [energy.cone_row(cone, h_D, u, cond)]
 
     def _report(self, arm: ArmState) -> None:
         """h_D and the kinetic energy now (the history records them); the terms only when the

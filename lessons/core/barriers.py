@@ -287,7 +287,7 @@ class SquaredDistance(PointBarrier):
         """h and J_h = 2(p - c)ᵀJ for n points at once: P (n, 3), J (n, 3, m)."""
         d = P - self.center
         # a stacked matmul: einsum's parsing alone costs more than the arithmetic here
-        return (d * d).sum(1) - self.radius**2, 2.0 * (d[:, None, :] @ J)[:, 0]
+        return np.add.reduce(d * d, 1) - self.radius**2, 2.0 * (d[:, None, :] @ J)[:, 0]
 
 
 @dataclass(frozen=True)

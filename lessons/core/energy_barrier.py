@@ -103,9 +103,9 @@ class EnergyBarrier:
         dt, K = self.dt, self.K
         h_D, _, h, J_h = self.values(arm)
         floor = cond.floor(h_D)
-        tau0 = -K * arm.v + (arm.G if self.gravity_compensation else 0.0)
+        tau0 = arm.G - K * arm.v if self.gravity_compensation else -(K * arm.v)
         w = arm.v + dt * (arm.D_inv @ (tau0 - arm.nle))
-        Lt = np.sqrt(arm.d)[:, None] * arm.U.T  # Lᵀ with D = L Lᵀ
+        Lt = (arm.U * np.sqrt(arm.d)).T  # Lᵀ with D = L Lᵀ
         DinvK = arm.D_inv * K  # D⁻¹K (columns scaled)
         M = dt * (Lt @ DinvK)
         g = (self.gamma_e * dt * dt) * (J_h @ DinvK)
