@@ -334,10 +334,14 @@ class EnergyCBF(Lesson):
         tau = self.K * (self.U - self.V)
         if self.p["gravity_compensation"]:
             tau += self.G
-        acc = self.team.accelerations(tau, factored=True)
         dt = self.p["dt"]
-        self.V = self.V + dt * acc
-        self.Q = self.Q + dt * self.V
+        # in place on the fresh arrays (the last V and Q stay as they were: views may remain)
+        V = self.team.accelerations(tau, factored=True)
+        V *= dt
+        V += self.V
+        Q = V * dt
+        Q += self.Q
+        self.V, self.Q = V, Q
 
     # -- drawing -------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:
