@@ -10,9 +10,11 @@ a standard second-order cone of dimension p + 2, which clarabel takes as a cone 
 nonnegative rows (``ClarabelQP``). ``ConeQP`` solves min ½(u - r)ᵀW(u - r) over rows, box and
 the cone, with the same exactness rule as the rest of the filter:
 
-1. the clipped u_ref meets everything: it is the optimum;
+1. the clipped u_ref meets everything: it is the optimum (while the cone held the last
+   answer, u_ref in the box is tested by the projection's own φ(0), to the same tolerance);
 2. the W-projection onto the cone alone (a scalar secular equation in the multiplier μ, solved
-   by safeguarded Newton in the eigenbasis of W^-½MᵀMW^-½, warm-started from the last step)
+   by safeguarded Newton in the eigenbasis of W^-½MᵀMW^-½, started where the last two steps'
+   multipliers extrapolate to)
    lands in the box and meets every row: the optimum of a relaxation that is feasible, hence
    the optimum;
 3. otherwise clarabel's primal (rows and box nonnegative, plus the cone), its answer checked
@@ -87,8 +89,8 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None, mu0: float
     M̃ᵀM̃ (M̃ = M W^-½) every coordinate is z_i(μ) = (ρ_i - μe_i)/(1 + μλ_i), and the cone's
     violation φ(μ) = Σ ½λ_i z_i² + e_i z_i + κ is convex and falls monotonically in μ, so
     Newton's method from a point left of the root climbs to it without overshooting, and one
-    Newton step from a point right of it lands left of it (a bracket guards the rest). The
-    last step's μ is where Newton starts, on either side. The few numbers are iterated as
+    Newton step from a point right of it lands left of it (a bracket guards the rest), so
+    Newton starts at the caller's guess μ0 on either side. The few numbers are iterated as
     plain floats: numpy's per-call cost would dominate. ``violated``: the caller has seen r
     violate the cone (φ(0) > 0), so φ(0) is not evaluated again; ``slack``: r counts as meeting
     the cone when φ(0) <= slack (the caller's tolerance). None when no point meets the cone."""
@@ -116,7 +118,7 @@ class _Secular:
     """φ(μ) in the eigen-coordinates, as plain floats: per coordinate (λ_i, ρ_i, e_i, c_i) with
     λ clipped at 0 (round-off) and c_i = e_i + λ_iρ_i the factor of φ'(μ) = -Σ c_i²/(1+μλ_i)³,
     gathered in one pass with the root's tolerance and φ(∞), the least violation any point
-    reaches (None when a flat coordinate sends it to -∞)."""
+    reaches (-∞ when a flat coordinate with e_i ≠ 0 sends φ down without bound)."""
 
     def __init__(self, lam: list[float], rho: list[float], e: list[float],
                  kappa: float) -> None:
