@@ -25,7 +25,6 @@ the cone, with the same exactness rule as the rest of the filter:
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -52,11 +51,6 @@ class QuadraticCone:
     g: np.ndarray
     name: str = "cone"
 
-    @functools.cached_property
-    def half_yy(self) -> float:
-        """½‖y0‖², which the scale, the projection and the tolerances all need."""
-        return 0.5 * float(self.y0 @ self.y0)
-
     def margin(self, u: np.ndarray) -> float:
         """s0 + g·u - ½‖y0 + M u‖²: >= 0 where the condition holds."""
         y = self.y0 + self.M @ u
@@ -64,7 +58,7 @@ class QuadraticCone:
 
     def scale(self) -> float:
         """The size of the terms, for a relative tolerance."""
-        return 1.0 + abs(self.s0) + self.half_yy
+        return 1.0 + abs(self.s0) + 0.5 * float(self.y0 @ self.y0)
 
     def soc(self) -> tuple[np.ndarray, np.ndarray]:
         """(A_c, b_c) with b_c - A_c u = (s + ½, y, s - ½) in the second-order cone."""
@@ -103,7 +97,7 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None, mu0: float
     y0 = cone.y0
     rho = (r if unit else r / s) @ V
     e = (y0 @ Mt - (cone.g if unit else cone.g * s)) @ V
-    kappa = cone.half_yy - cone.s0
+    kappa = 0.5 * float(y0 @ y0) - cone.s0
     sec = _Secular(lam_a.tolist(), rho.tolist(), e.tolist(), kappa)
     mu = sec.root(mu0, violated, slack)
     if mu is None:
