@@ -10,9 +10,11 @@ a standard second-order cone of dimension p + 2, which clarabel takes as a cone 
 nonnegative rows (``ClarabelQP``). ``ConeQP`` solves min ½(u - r)ᵀW(u - r) over rows, box and
 the cone, with the same exactness rule as the rest of the filter:
 
-1. the clipped u_ref meets everything: it is the optimum;
+1. the clipped u_ref meets everything: it is the optimum (while the cone held the last
+   answer, u_ref in the box is tested by the projection's own φ(0), to the same tolerance);
 2. the W-projection onto the cone alone (a scalar secular equation in the multiplier μ, solved
-   by safeguarded Newton in the eigenbasis of W^-½MᵀMW^-½, warm-started from the last step)
+   by safeguarded Newton in the eigenbasis of W^-½MᵀMW^-½, started where the last two steps'
+   multipliers extrapolate to)
    lands in the box and meets every row: the optimum of a relaxation that is feasible, hence
    the optimum;
 3. otherwise clarabel's primal (rows and box nonnegative, plus the cone), its answer checked
@@ -28,7 +30,7 @@ from dataclasses import dataclass
 
 import clarabel
 import numpy as np
-from scipy.linalg.lapack import dsyevd
+from scipy.linalg.lapack import dsyev
 
 from .clarabel_qp import ClarabelQP
 from .filter_result import INFEASIBLE, SHORTCUT, SOLVED, UNCERTIFIED
@@ -72,76 +74,125 @@ class QuadraticCone:
         return A, b
 
 
-def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None,
-            mu0: float = 0.0) -> tuple[np.ndarray, float] | None:
+def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None, mu0: float = 0.0,
+            violated: bool = False, slack: float = 0.0) -> tuple[np.ndarray, float] | None:
     """argmin ½(u - r)ᵀdiag(w)(u - r) subject to the cone alone, and its multiplier μ
     (``w`` None: unit weights).
 
     Stationarity gives (W + μMᵀM) u = W r + μ(g - Mᵀy0); in ũ = W^½u and the eigenbasis of
     M̃ᵀM̃ (M̃ = M W^-½) every coordinate is z_i(μ) = (ρ_i - μe_i)/(1 + μλ_i), and the cone's
     violation φ(μ) = Σ ½λ_i z_i² + e_i z_i + κ is convex and falls monotonically in μ, so
-    Newton's method from a point left of the root climbs to it without overshooting (a bracket
-    guards the rest). The few numbers are iterated as plain floats: numpy's per-call cost would
-    dominate. None when no point meets the cone."""
+    Newton's method from a point left of the root climbs to it without overshooting, and one
+    Newton step from a point right of it lands left of it (a bracket guards the rest), so
+    Newton starts at the caller's guess μ0 on either side. The few numbers are iterated as
+    plain floats: numpy's per-call cost would dominate. ``violated``: the caller has seen r
+    violate the cone (φ(0) > 0), so φ(0) is not evaluated again; ``slack``: r counts as meeting
+    the cone when φ(0) <= slack (the caller's tolerance). None when no point meets the cone."""
     unit = w is None
     s = 1.0 if unit else 1.0 / np.sqrt(w)
     Mt = cone.M if unit else cone.M * s
-    lam_a, V, info = dsyevd(Mt.T @ Mt)  # LAPACK directly: half numpy.linalg.eigh's overhead
+    lam_a, V, info = dsyev(Mt.T @ Mt)  # LAPACK directly: under half numpy.linalg.eigh's cost
     if info != 0:
         return None
-    Vt = V.T
-    rho_a = Vt @ (r if unit else r / s)
-    e_a = Vt @ (Mt.T @ cone.y0 - (cone.g if unit else cone.g * s))
-    kappa = 0.5 * float(cone.y0 @ cone.y0) - cone.s0
-    lam = [max(x, 0.0) for x in lam_a.tolist()]
-    rho, e = rho_a.tolist(), e_a.tolist()
-    c = [ei + li * ri for ei, li, ri in zip(e, lam, rho, strict=True)]  # φ' = -Σ c²/(1+μλ)³
-    terms = list(zip(lam, rho, e, c, strict=True))
+    y0 = cone.y0
+    rho = (r if unit else r / s) @ V
+    e = (y0 @ Mt - (cone.g if unit else cone.g * s)) @ V
+    kappa = 0.5 * float(y0 @ y0) - cone.s0
+    sec = _Secular(lam_a.tolist(), rho.tolist(), e.tolist(), kappa)
+    mu = sec.root(mu0, violated, slack)
+    if mu is None:
+        return None
+    if mu == 0.0:
+        return r.copy(), 0.0
+    u = V @ np.array(sec.z(mu))
+    return (u if unit else u * s), mu
 
-    def phi(mu: float) -> tuple[float, float]:
-        val, der = kappa, 0.0
-        for li, ri, ei, ci in terms:
+
+class _Secular:
+    """φ(μ) in the eigen-coordinates, as plain floats: per coordinate (λ_i, ρ_i, e_i, c_i) with
+    λ clipped at 0 (round-off) and c_i = e_i + λ_iρ_i the factor of φ'(μ) = -Σ c_i²/(1+μλ_i)³,
+    gathered in one pass with the root's tolerance and φ(∞), the least violation any point
+    reaches (-∞ when a flat coordinate with e_i ≠ 0 sends φ down without bound)."""
+
+    def __init__(self, lam: list[float], rho: list[float], e: list[float],
+                 kappa: float) -> None:
+        small = 1e-14 * max(lam[-1], 0.0)  # LAPACK returns the eigenvalues in ascending order
+        terms, scale, least = [], 0.0, kappa
+        for li, ri, ei in zip(lam, rho, e, strict=True):
+            li = li if li > 0.0 else 0.0
+            terms.append((li, ri, ei, ei + li * ri))
+            scale += abs(ei * ri)
+            if li > small:
+                least -= 0.5 * ei * ei / li
+            elif ei != 0.0:
+                least = -math.inf
+        self.terms, self.kappa, self.least = terms, kappa, least
+        self.tol = 1e-13 * (1.0 + abs(kappa) + scale)
+
+    def phi(self, mu: float) -> tuple[float, float]:
+        """φ(μ) and φ'(μ)."""
+        val, der = self.kappa, 0.0
+        for li, ri, ei, ci in self.terms:
             q = 1.0 / (1.0 + mu * li)
             z = (ri - mu * ei) * q
             val += z * (0.5 * li * z + ei)
             der -= ci * ci * q * q * q
         return val, der
 
-    val, der = phi(0.0)
-    if val <= 0.0:
-        return r.copy(), 0.0
-    big = max(lam)
-    if not any(ei != 0.0 for li, _, ei, _ in terms if li <= 1e-14 * big):
-        lowest = kappa - 0.5 * sum(ei * ei / li for li, _, ei, _ in terms if li > 1e-14 * big)
-        if lowest > 0.0:  # φ(∞), the least violation any point reaches, is still positive
+    def z(self, mu: float) -> list[float]:
+        """The eigen-coordinates of the point at multiplier μ."""
+        return [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in self.terms]
+
+    def root(self, mu0: float, violated: bool = False, slack: float = 0.0) -> float | None:
+        """The multiplier μ >= 0 with φ(μ) = 0 (0 when φ(0) <= slack), or None when no μ
+        reaches it (φ(∞) > 0: the cone is empty) or the iteration fails. Newton starts at μ0;
+        φ(0) is evaluated only when neither ``violated`` nor φ(μ0) > slack (φ falls in μ) says
+        it is too large."""
+        phi, tol = self.phi, self.tol
+        lo, hi, mu = 0.0, math.inf, 0.0
+        if mu0 > 0.0:
+            mu, (val, der) = mu0, phi(mu0)
+            if val > 0.0:
+                lo = mu0
+            else:
+                hi = mu0
+            if val <= slack and not violated and phi(0.0)[0] <= slack:
+                return 0.0
+        else:
+            val, der = phi(0.0)
+            if val <= slack:
+                return 0.0
+        if hi == math.inf and self.least > 0.0:  # no bracket, and no point meets the cone
             return None
-    lo, hi, mu = 0.0, math.inf, 0.0
-    if mu0 > 0.0:
-        v0, d0 = phi(mu0)
-        if v0 > 0.0:
-            lo, mu, val, der = mu0, mu0, v0, d0
-        else:
-            hi = mu0
-    tol = 1e-13 * (1.0 + abs(kappa) + sum(abs(ei * ri) for ei, ri in zip(e, rho, strict=True)))
-    for _ in range(100):
-        if abs(val) <= tol or der >= 0.0 or mu > 1e150:
-            break
-        step = mu - val / der
-        if not lo <= step <= hi or step == mu:
-            step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * mu, 1.0)
-        mu = step
-        val, der = phi(mu)
-        if val > 0.0:
-            lo = mu
-        else:
-            hi = mu
-        if math.isfinite(hi) and hi - lo <= 1e-15 * hi:
-            break
-    if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):
-        return None
-    z = [(ri - mu * ei) / (1.0 + mu * li) for li, ri, ei, _ in terms]
-    u = V @ np.array(z)
-    return (u if unit else u * s), mu
+        for _ in range(100):
+            if abs(val) <= tol or der >= 0.0 or mu > 1e150:
+                break
+            step = mu - val / der
+            if not lo <= step <= hi or step == mu:
+                step = 0.5 * (lo + hi) if math.isfinite(hi) else max(2.0 * mu, 1.0)
+            mu = step
+            val, der = phi(mu)
+            if val > 0.0:
+                lo = mu
+            else:
+                hi = mu
+            if math.isfinite(hi) and hi - lo <= 1e-15 * hi:
+                break
+        if not (math.isfinite(mu) and abs(val) <= 1e3 * tol):
+            return None
+        return mu
+
+
+def _fit(u: np.ndarray, lo: list[float], hi: list[float], slack: float) -> np.ndarray | None:
+    """u itself when lo <= u <= hi, its clip when it leaves the box by at most ``slack``,
+    None when by more; compared as plain floats (cheaper than numpy's calls)."""
+    inside = True
+    for x, a, c in zip(u.tolist(), lo, hi, strict=True):
+        if not a <= x <= c:
+            if not a - slack <= x <= c + slack:
+                return None
+            inside = False
+    return u if inside else np.minimum(np.maximum(u, np.array(lo)), np.array(hi))
 
 
 class ConeQP:
@@ -149,7 +200,8 @@ class ConeQP:
 
     def __init__(self, m: int, k: int, p: int) -> None:
         self.m, self.k, self.p = m, k, p
-        self._mu = 0.0
+        self._mu = self._mu_before = 0.0  # the multipliers of the last two projections
+        self._active = False  # the last answer was a projection onto the cone
         self._w: np.ndarray | None = None
         self._w_unit = False
         self._qp: ClarabelQP | None = None
@@ -160,21 +212,41 @@ class ConeQP:
               shortcut: bool = True) -> tuple[np.ndarray, str]:
         """(u, status) for min ½(u - r)ᵀdiag(w)(u - r) s.t. A u >= b, lo <= u <= hi, cone.
         ``shortcut=False`` goes straight to clarabel (benchmarks, cross-checks)."""
-        tol_rows = _FEAS * (1.0 + np.abs(b))
+        tol_rows = _FEAS * (1.0 + np.abs(b)) if len(b) else b
         tol_cone = _FEAS * cone.scale()
         if not shortcut:
             return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
-        u0 = np.minimum(np.maximum(r, lo), hi)
-        if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
-            return u0, SHORTCUT
-        found = project(cone, r, None if self._unit(w) else w, self._mu)
+        box = lo.tolist(), hi.tolist()
+        inside = _fit(r, *box, 0.0) is r  # then the clip is r, and if it fails, φ(0) > 0
+        weights = None if self._unit(w) else w
+        if inside and self._active and self._holds(r, A, b, tol_rows):
+            # The cone held the last answer: project first, and let the projection tell (from
+            # φ(0), to the same tolerance) whether r meets it, instead of a margin beforehand.
+            found = project(cone, r, weights, self._guess(), slack=tol_cone)
+        else:
+            u0 = r.copy() if inside else np.minimum(np.maximum(r, lo), hi)
+            if self._holds(u0, A, b, tol_rows) and cone.margin(u0) >= -tol_cone:
+                self._active = False
+                return u0, SHORTCUT
+            found = project(cone, r, weights, self._guess(), violated=inside)
         if found is not None:
             u1, mu = found
-            if ((u1 >= lo - 1e-12).all() and (u1 <= hi + 1e-12).all()
-                    and self._holds(u1, A, b, tol_rows)):
-                self._mu = mu
-                return np.minimum(np.maximum(u1, lo), hi), SHORTCUT
+            u1 = _fit(u1, *box, 1e-12)
+            if u1 is not None and self._holds(u1, A, b, tol_rows):
+                self._keep(mu)
+                self._active = mu > 0.0  # μ = 0: r itself (it met the cone after all)
+                return u1, SHORTCUT
+        self._active = False
         return self._clarabel(r, w, A, b, lo, hi, cone, tol_rows, tol_cone)
+
+    def _guess(self) -> float:
+        """Where Newton starts: the multiplier moves smoothly from step to step, so the last
+        two extrapolate to within a fraction of the change (one Newton step fewer, usually)."""
+        mu, before = self._mu, self._mu_before
+        return max(2.0 * mu - before, 0.0) if before > 0.0 else mu
+
+    def _keep(self, mu: float) -> None:
+        self._mu, self._mu_before = mu, self._mu
 
     def _unit(self, w: np.ndarray) -> bool:
         if self._w is not w:  # the filter's weight array: checked once
@@ -242,7 +314,7 @@ class ConeQP:
                 u = np.minimum(np.maximum(u, lo), hi)
                 if cone.margin(u) < -tol_cone or not self._holds(u, A, b, tol_rows):
                     return None
-                self._mu = mu
+                self._keep(mu)
                 return u
             at_lo = (at_lo & ~wrong_lo) | below
             at_hi = (at_hi & ~wrong_hi) | above
