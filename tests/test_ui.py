@@ -22,6 +22,7 @@ import lessons
 from app.ui.jobs.comparison_runs import ComparisonWorker
 from app.ui.scene import geometry as geo
 from app.ui.scene.renderer import ROOT, SceneRenderer
+from app.ui.scene.trails import CHUNK
 from app.ui.server import SessionRegistry, build_server, sessions_of, stop_server
 from app.ui.session import Session
 from app.ui.tally import StatusTally
@@ -377,7 +378,7 @@ def test_renderer_draws_every_element_type_and_updates_in_place(server):
             names = {f"{ROOT}/{e.name}" for e in _every_element()}
             assert names <= r.names
             trail = r._trails[f"{ROOT}/trail"]
-            assert trail.chunks and len(trail.tail.points) <= 16 + 1  # sent in chunks
+            assert trail.chunks and len(trail.tail.points) <= CHUNK + 1  # sent in chunks
             assert set(r.drags.controls) == {"p", "disk"}
         disk = r._nodes[f"{ROOT}/disk"].handle
         r.update(Scene(_every_element(radius=0.6), view="3d", extent=2.0))

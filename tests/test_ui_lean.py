@@ -120,7 +120,7 @@ def test_a_growing_trail_sends_only_its_tail_and_keeps_finished_chunks(server):
         assert np.allclose(trail.tail.points[-1, 1], full[-1], atol=1e-6)
         # a different line (a restart) is drawn afresh: the old chunks are gone
         old = [c.handle for c in trail.chunks]
-        r.update(Scene([Polyline("trail", points=full[:100] + 0.5, trail=True)], extent=2.0))
+        r.update(Scene([Polyline("trail", points=full[:400] + 0.5, trail=True)], extent=2.0))
         assert all(h._impl.removed for h in old)
         assert len(trail.chunks) <= 1 and np.allclose(trail.chunks[0].handle.points[0, 0],
                                                       full[0] + 0.5)

@@ -9,6 +9,7 @@ nodes (``drag.py``).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,6 +24,10 @@ from .robot import RobotView
 from .trails import Trail, trail_style
 
 ROOT = "/lesson"
+# While a run plays, lines already drawn (the trails) are updated this often, not every frame:
+# their tails are the biggest per-frame updates, and a trail a few frames behind its marker
+# is not noticed while the marker itself moves every frame.
+TRAIL_PERIOD = 0.1
 
 
 @dataclass
@@ -30,6 +35,19 @@ class _Node:
     fingerprint: tuple
     handle: viser.SceneNodeHandle
     live: dict[str, Any] = field(default_factory=dict)  # the live values last assigned
+
+
+def element_key(el: Any) -> Any:
+    """A hashable copy of an element's data (arrays by their bytes): an element whose key is
+    the one drawn last frame needs no specs built and no properties compared. Most of a
+    lesson's scene (regions, bounds, labels, markers at rest) is the same every frame."""
+    if isinstance(el, np.ndarray):
+        return (el.shape, el.dtype.str, el.tobytes())
+    if isinstance(el, (list, tuple)):
+        return tuple(element_key(x) for x in el)
+    if isinstance(el, Element):  # the scene's elements are plain dataclasses
+        return (type(el), *(element_key(v) for v in vars(el).values()))
+    return el
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -53,9 +71,11 @@ class SceneRenderer:
         self._nodes: dict[str, _Node] = {}
         self._robots: dict[str, RobotView] = {}
         self._trails: dict[str, Trail] = {}
+        self._drawn: dict[str, tuple[Any, set[str]]] = {}  # element path -> (key, node paths)
         self.drags = DragControls(self.api, on_drag, limits_for)
         self.ctx = Context("3d", 2.0)
         self.show_trails = True  # the trails toggle: polylines marked ``trail`` are left out
+        self._next_trails = 0.0  # monotonic time the drawn lines are next due while throttled
         self.legend: list[tuple[str, tuple[int, int, int]]] = []
 
     @property
@@ -69,32 +89,46 @@ class SceneRenderer:
 
     def update(self, scene: Scene, throttle: bool = False) -> None:
         """Make the viser scene match ``scene``; ``throttle`` (a playing run, where the next
-        frames catch up) lets ghost robots skip frames."""
-        self.ctx = Context(scene.view, max(float(scene.extent), 1e-6))
+        frames catch up) lets ghost robots skip frames and drawn lines wait ``TRAIL_PERIOD``."""
+        ctx = Context(scene.view, max(float(scene.extent), 1e-6))
+        if ctx != self.ctx:
+            self._drawn.clear()
+        self.ctx = ctx
         seen: set[str] = set()
         ghosts = 0
+        lines = self._lines_due(throttle)
         for el in scene.elements:
             if isinstance(el, Robot):
                 ghosts += el.opacity < 1.0
                 seen.add(self._robot(el, throttle, ghosts if el.opacity < 1.0 else 0))
                 continue
             if isinstance(el, Polyline):
-                if self.show_trails or not el.trail:
-                    seen.add(self._trail(el))
+                if not (self.show_trails or not el.trail):
+                    continue
+                path = f"{ROOT}/{el.name}"
+                seen.add(path if not lines and path in self._trails else self._trail(el))
                 continue
-            seen |= self._element(el, ROOT)
-            if isinstance(el, Group):
-                for part in el.parts:
-                    seen |= self._element(part, f"{ROOT}/{el.name}")
+            key = element_key(el)
+            seen |= self._unchanged(el.name, key) or self._group(el, key)
         # children before their parents (viser removes a parent's children with it)
         for path in sorted((p for p in self._nodes if p not in seen), key=len, reverse=True):
             self._nodes.pop(path).handle.remove()
+        for name in [n for n, (_, paths) in self._drawn.items() if not paths <= seen]:
+            del self._drawn[name]
         for path in [p for p in self._robots if p not in seen]:
             self._robots.pop(path).remove()
         for path in [p for p in self._trails if p not in seen]:
             self._trails.pop(path).remove()
         self.drags.sync(scene.elements, self.ctx.extent)
         self.legend = legend_entries(scene)
+
+    def _lines_due(self, throttle: bool) -> bool:
+        """Whether the drawn lines are updated this frame (always, unless ``throttle``)."""
+        now = time.monotonic()
+        if not throttle or now >= self._next_trails:
+            self._next_trails = now + TRAIL_PERIOD
+            return True
+        return False
 
     def clear(self) -> None:
         for path in sorted(self._nodes, key=len, reverse=True):  # children first
@@ -106,8 +140,25 @@ class SceneRenderer:
         self._nodes.clear()
         self._robots.clear()
         self._trails.clear()
+        self._drawn.clear()
         self.drags.clear()
         self.legend = []
+
+    def _unchanged(self, name: str, key: Any) -> set[str]:
+        """The node paths of element ``name`` if ``key`` is what was drawn last (else empty)."""
+        drawn = self._drawn.get(name)
+        if drawn is None or drawn[0] != key:
+            return set()
+        return drawn[1]
+
+    def _group(self, el: Element, key: Any) -> set[str]:
+        """Draw an element (and a group's parts under it); remember what it was."""
+        paths = self._element(el, ROOT)
+        if isinstance(el, Group):
+            for part in el.parts:
+                paths |= self._element(part, f"{ROOT}/{el.name}")
+        self._drawn[el.name] = (key, paths)
+        return paths
 
     def _element(self, el: Element, parent: str) -> set[str]:
         """Draw one element under ``parent``; the node paths it uses."""

@@ -27,7 +27,9 @@ from lessons.core.scene import Polyline
 
 from . import geometry as geo
 
-CHUNK = 16  # thinned points per smallest finished chunk
+# Thinned points per smallest finished chunk. Every new node costs the server far more than a
+# longer tail (viser builds each handle's type hints afresh), so chunks are finished rarely.
+CHUNK = 48
 FANOUT = 8  # chunks of one size that merge into one of the next size
 TOLERANCE = 0.003  # of the scene extent: path length per kept point
 _HIDDEN = np.zeros((1, 2, 3), np.float32)
@@ -75,6 +77,7 @@ class Trail:
         self._kept: list[int] = []  # the tail's thinned raw indices
         self._scanned = 0  # raw points looked at
         self._s = 0.0  # raw arc length at the last scanned point
+        self._last: np.ndarray | None = None  # the last scanned raw point
         self._arc0 = 0.0  # thinned arc length at the tail's first point
 
     @property
@@ -89,6 +92,8 @@ class Trail:
                 self.tail.remove()
                 self.tail = None
             self.style = style
+        elif self._unchanged(pts):
+            return  # a line at rest (bounds, a comparison run): nothing to send or rebuild
         elif not self._continues(pts):
             self._restart()
         self._scan(pts)
@@ -114,6 +119,11 @@ class Trail:
             self.tail = None
 
     # -- internals ----------------------------------------------------------------------------
+    def _unchanged(self, pts: np.ndarray) -> bool:
+        """Whether ``pts`` is the line drawn last time (same length, same ends, same chunks)."""
+        return (self.tail is not None and self._last is not None and len(pts) == self._scanned
+                and np.array_equal(pts[-1], self._last) and self._continues(pts))
+
     def _continues(self, pts: np.ndarray) -> bool:
         """Whether ``pts`` is the line drawn so far, grown."""
         if self._first is None:
@@ -134,6 +144,7 @@ class Trail:
             self._first = pts[0].copy()
             self._kept = [0]
             self._scanned, self._s = 1, 0.0
+            self._last = pts[0].copy()
         start = self._scanned
         if start >= n:
             return
@@ -142,6 +153,7 @@ class Trail:
         bins = np.floor(np.concatenate([[self._s], s]) / step)
         self._kept.extend((start + np.flatnonzero(np.diff(bins) > 0)).tolist())
         self._scanned, self._s = n, float(s[-1])
+        self._last = pts[-1].copy()
 
     def _finish(self, pts: np.ndarray) -> None:
         """The first CHUNK thinned points of the tail become a finished chunk."""
