@@ -26,6 +26,7 @@ from .widgets.panels import LessonPanels
 from .widgets.shell import Shell
 
 BUSY_PERIOD = 0.3
+SUMMARY_PERIOD = 1.0  # a playing run's summary numbers (medians, minima) are this often
 
 
 def phase(pb: Playback) -> str | None:
@@ -50,6 +51,7 @@ class FrameDrawer:
         self._next_busy = 0.0
         self._redraws = 0
         self._text_key: tuple | None = None
+        self._next_summary = 0.0
 
     def invalidate(self) -> None:
         """Something to draw (the user acted, a result arrived): redraw the scene, push the
@@ -91,7 +93,16 @@ class FrameDrawer:
                        stale)
                 if force or key != self._text_key:
                     self._text_key = key
-                    panels.show_text(lesson, self.view.legend, stale=stale)
+                    panels.show_text(lesson, self.view.legend, stale=stale,
+                                     summary=self._summary_due(pb, now, force))
+
+    def _summary_due(self, pb: Playback, now: float, force: bool) -> bool:
+        """The run's summary numbers follow at once when it stops, else every
+        ``SUMMARY_PERIOD`` while it plays (each recomputation reads the whole run)."""
+        if force or not pb.playing or now >= self._next_summary:
+            self._next_summary = now + SUMMARY_PERIOD
+            return True
+        return False
 
     def _clock(self, lesson: Lesson, pb: Playback, panels: LessonPanels, now: float,
                force: bool) -> None:

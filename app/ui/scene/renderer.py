@@ -41,13 +41,19 @@ def element_key(el: Any) -> Any:
     """A hashable copy of an element's data (arrays by their bytes): an element whose key is
     the one drawn last frame needs no specs built and no properties compared. Most of a
     lesson's scene (regions, bounds, labels, markers at rest) is the same every frame."""
-    if isinstance(el, np.ndarray):
+    kind = type(el)
+    if kind in _PLAIN:
+        return el
+    if kind is np.ndarray:
         return (el.shape, el.dtype.str, el.tobytes())
-    if isinstance(el, (list, tuple)):
-        return tuple(element_key(x) for x in el)
+    if kind is tuple or kind is list:
+        return tuple(map(element_key, el))
     if isinstance(el, Element):  # the scene's elements are plain dataclasses
-        return (type(el), *(element_key(v) for v in vars(el).values()))
+        return (kind, *map(element_key, vars(el).values()))
     return el
+
+
+_PLAIN = frozenset({int, float, str, bool, type(None)})
 
 
 def _same(a: Any, b: Any) -> bool:

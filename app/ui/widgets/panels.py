@@ -71,6 +71,7 @@ class LessonPanels:
         """``trails``: the state of the trails toggle, None for a lesson without trails;
         ``progress``: the tab's exercise verdicts."""
         gui = shell.gui
+        self._metrics: dict[str, float] | None = None  # the summary numbers last shown
         self.homes = [shell.new_home(shell.timeline_home), shell.new_home(None),
                       shell.new_home(shell.text_tab), shell.new_home(shell.qp_tab),
                       shell.new_home(shell.plot_tab), shell.new_home(shell.study_tab)]
@@ -154,15 +155,19 @@ class LessonPanels:
         self.timeline.follow(t)
 
     def show_text(self, lesson: Lesson, legend: Sequence[tuple[str, Color]],
-                  stale: bool = False) -> None:
+                  stale: bool = False, summary: bool = True) -> None:
         """The HTML read-outs: costly for the browser, five times a second (an unchanged text
-        is not resent). ``stale``: the run is being recomputed, its numbers are partial."""
-        metrics = lesson.metrics()
+        is not resent). ``stale``: the run is being recomputed, its numbers are partial.
+        ``summary`` False keeps the run's summary numbers as they were: ``lesson.metrics()``
+        reads the whole run (medians, minima), which costs more than the rest of the read-outs
+        together, so a playing tab recomputes it less often."""
+        if summary or self._metrics is None:
+            self._metrics = lesson.metrics()
+            self.metrics.content = metrics_html(self._metrics, stale)
         self._shell.show_status(self.tally)
         self.equations.content = equation_html(lesson.live.rows, lesson.live.result,
-                                               metrics.get("filter_us_median"))
+                                               self._metrics.get("filter_us_median"))
         self.extra.content = extra_html(lesson.live.extra)
-        self.metrics.content = metrics_html(metrics, stale)
         self.legend.content = legend_html(legend)
 
     # -- building -----------------------------------------------------------------------------
