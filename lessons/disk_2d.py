@@ -153,7 +153,7 @@ class Disk2D(Lesson):
         self.x = self.system.step(self.x, res.u, self.p["dt"])
 
     def trail(self) -> np.ndarray:
-        return lift(np.column_stack([self.history["x"], self.history["y"]]))
+        return self.history.points("x", "y")
 
     # -- drawing --------------------------------------------------------------------------------
     def _inset(self, u: np.ndarray) -> np.ndarray:

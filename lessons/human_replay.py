@@ -361,8 +361,7 @@ class HumanReplay(Lesson):
 
     # -- drawing ---------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:
-        h = self.history
-        return np.column_stack([h["ee_x"], h["ee_y"], h["ee_z"]])
+        return self.history.points("ee_x", "ee_y", "ee_z")
 
     def _path(self, prefix: str) -> np.ndarray:
         h = self.history

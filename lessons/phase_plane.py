@@ -194,8 +194,7 @@ class PhasePlane(Lesson):
                 p["p_min"] + p["v_min"] ** 2 / (2 * p["u_max"]))
 
     def trail(self) -> np.ndarray:
-        h = self.history
-        return lift(np.column_stack([h["p"], h["v"]]))
+        return self.history.points("p", "v")
 
     def scene(self, comparison: list[Comparison] | None = None) -> Scene:
         p = self.p

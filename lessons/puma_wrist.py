@@ -172,8 +172,7 @@ class PumaWrist(Lesson):
         self.p_wrist, self.J = self.robot.wrist_kinematics(self.q)
 
     def trail(self) -> np.ndarray:
-        h = self.history
-        return np.column_stack([h["px"], h["py"], h["pz"]])
+        return self.history.points("px", "py", "pz")
 
     def scene(self, comparison: list[Comparison] | None = None) -> Scene:
         p = self.p

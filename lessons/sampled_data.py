@@ -211,8 +211,7 @@ class SampledData(Lesson):
         return self.judged(out)
 
     def trail(self) -> np.ndarray:
-        h = self.history
-        return sc.lift(np.column_stack([h["p"], h["v"]]))
+        return self.history.points("p", "v")
 
     def safe_set_polygon(self, samples: int = 60) -> np.ndarray:
         """{h >= 0} in the (p, v) window drawn: left of the wall, below the braking parabola."""

@@ -316,3 +316,19 @@ def test_texts_typeset_what_issue_11_asked():
         low = text.lower()
         assert "continuous" in low and ("sampl" in low or "period" in low), lid
         assert "promise" in low or lid == "human-replay" and "sampling" in low, lid
+
+
+def test_history_points_grow_by_copying_only_new_rows_and_match_the_columns():
+    from lessons.core.records import History
+
+    h = History(("t", "x", "y"), capacity=4)
+    for k in range(3000):  # the columns and the path buffer both grow past their capacity
+        h.append((0.001 * k, np.sin(k), np.cos(k)), "ok")
+        if k % 700 == 0:
+            early = h.points("x", "y")
+    path = h.points("x", "y")
+    assert path.shape == (3000, 3) and not path[:, 2].any()
+    assert np.array_equal(path[:, :2], np.column_stack([h["x"], h["y"]]))
+    assert np.array_equal(early, path[: len(early)])  # rows handed out never change
+    assert np.array_equal(h.points("t", "x", "y"), h.matrix())
+    assert np.all(h.points("x", "y", z=0.5)[:, 2] == 0.5)

@@ -24,6 +24,7 @@ class History:
         self._data = np.empty((max(capacity, 16), len(self.columns)))
         self._status: list[str] = []
         self.n = 0
+        self._paths: dict[tuple, tuple[np.ndarray, int]] = {}  # points(): buffer, rows copied
 
     def append(self, values: Sequence[float], status: str) -> None:
         if self.n == len(self._data):
@@ -43,6 +44,25 @@ class History:
     @property
     def status(self) -> list[str]:
         return self._status
+
+    def points(self, *columns: str, z: float = 0.0) -> np.ndarray:
+        """The run's path through two or three columns as an (n, 3) array (``z`` for a third
+        column of two). Lessons draw their trail from it every frame: only the rows added
+        since the last call are copied, where restacking the whole run cost more than the
+        rest of the scene. Rows already returned never change (the run only grows)."""
+        key = (*columns, z)
+        buf, done = self._paths.get(key, (None, 0))
+        done = done if done <= self.n else 0
+        if buf is None or len(buf) < self.n:
+            grown = np.full((max(2 * self.n, 1024), 3), float(z))
+            if buf is not None:
+                grown[:done] = buf[:done]
+            buf = grown
+        if done < self.n:
+            buf[done:self.n, :len(columns)] = self._data[done:self.n,
+                                                         [self.index[c] for c in columns]]
+        self._paths[key] = (buf, self.n)
+        return buf[: self.n]
 
     def matrix(self) -> np.ndarray:
         return self._data[: self.n]

@@ -139,7 +139,8 @@ class RobotView:
         self.package_root = el.package_root
         self.tint = tint_of(el)
         self.ghost = ghost if self.tint is not None else 0
-        self.base = api.add_frame(path, show_axes=False, position=np.asarray(el.base, float))
+        self._base = np.asarray(el.base, float).copy()
+        self.base = api.add_frame(path, show_axes=False, position=self._base)
         self.urdf = load_urdf(self.urdf_path, el.package_root)
         nodes = add_urdf(api, self.urdf, path, self.tint, 1.0 + GHOST_INFLATE * self.ghost)
         self.frames, self.meshes = nodes.frames, nodes.meshes
@@ -163,7 +164,10 @@ class RobotView:
     def update(self, el: Robot, throttle: bool = False) -> bool:
         """Pose the robot; with ``throttle`` a ghost moves at most every GHOST_PERIOD_S.
         True if its joints were sent."""
-        self.base.position = np.asarray(el.base, float)
+        base = np.asarray(el.base, float)
+        if not np.array_equal(base, self._base):  # viser would compare it with allclose
+            self.base.position = base
+            self._base = base.copy()
         q = np.zeros(self.n_joints)
         given = np.asarray(el.q, float).ravel()[: self.n_joints]
         q[: len(given)] = given
