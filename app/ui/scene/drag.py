@@ -99,6 +99,7 @@ class DragControls:
         self._grab: dict[str, np.ndarray] = {}  # pointer-to-element offset of a node drag
         self._bound: set[int] = set()
         self._positions: dict[str, np.ndarray] = {}
+        self._followed: dict[str, np.ndarray] = {}  # where each gizmo was last put
 
     def sync(self, elements: Iterable[Element], extent: float) -> None:
         seen = set()
@@ -114,12 +115,14 @@ class DragControls:
             self.controls.pop(name).remove()
             self._keys.pop(name, None)
             self._positions.pop(name, None)
+            self._followed.pop(name, None)
 
     def clear(self) -> None:
         for handle in self.controls.values():
             handle.remove()
         self.controls.clear()
         self._keys.clear()
+        self._followed.clear()
 
     def bind_node(self, el: Element, handle: viser.SceneNodeHandle) -> None:
         """Let the user grab the element's own scene node (once per handle)."""
@@ -157,6 +160,7 @@ class DragControls:
             return
         if el.name in self.controls:
             self.controls.pop(el.name).remove()
+        self._followed.pop(el.name, None)
         limits = self.limits_for(el.drag) if self.limits_for else _FREE
         handle = self.api.add_transform_controls(
             f"/drag/{el.name}", scale=0.11 * extent, line_width=2.0,
@@ -171,6 +175,7 @@ class DragControls:
                   ) -> Callable[[viser.TransformControlsEvent], None]:
         def on_update(event: viser.TransformControlsEvent) -> None:
             self._last_event[name] = time.monotonic()
+            self._followed.pop(name, None)  # the user moved it: put it back where it belongs
             assert self.on_drag is not None
             self.on_drag(name, spec, np.asarray(event.target.position, float))
         return on_update
@@ -179,5 +184,9 @@ class DragControls:
         handle = self.controls[name]
         if self.dragging(name):
             return
+        last = self._followed.get(name)
+        if last is not None and np.array_equal(last, pos):
+            return  # where it was put last frame (allclose per gizmo per frame adds up)
         if not np.allclose(np.asarray(handle.position, float), pos, atol=1e-9):
             handle.position = pos
+        self._followed[name] = pos.copy()
