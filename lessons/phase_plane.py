@@ -135,6 +135,8 @@ class PhasePlane(Lesson):
         "anything below round-off is the condition's own leak, not integration noise",
         gap_mm=1e-6, columns=("h1", "h2", "h3", "h4"))
 
+    _safe_set: tuple[tuple, np.ndarray] | None = None  # the bounds and their safe set
+
     def columns(self) -> tuple[str, ...]:
         return ("t", "p", "v", "u_des", "u", "h1", "h2", "h3", "h4", "gap_mm", "reason",
                 "filter_us")
@@ -176,7 +178,16 @@ class PhasePlane(Lesson):
     # -- geometry -------------------------------------------------------------------------------
     def safe_set_polygon(self, samples: int = 80) -> np.ndarray:
         """Boundary of Figure 2's safe set from the current bounds, counter-clockwise; empty
-        when the bounds leave no state that can be saved."""
+        when the bounds leave no state that can be saved. Kept while the bounds stay as
+        they are: the scene asks for it every frame."""
+        p = self.p
+        key = (samples, *(float(p[k]) for k in ("p_min", "p_max", "v_min", "v_max", "u_min",
+                                                 "u_max")))
+        if self._safe_set is None or self._safe_set[0] != key:
+            self._safe_set = (key, self._safe_set_polygon(samples))
+        return self._safe_set[1].copy()
+
+    def _safe_set_polygon(self, samples: int) -> np.ndarray:
         p = self.p
         v = np.linspace(p["v_min"], p["v_max"], samples)
         hi = p["p_max"] + np.where(v > 0, v**2 / (2 * p["u_min"]), 0.0)
