@@ -364,8 +364,7 @@ class HumanReplay(Lesson):
         return self.history.points("ee_x", "ee_y", "ee_z")
 
     def _path(self, prefix: str) -> np.ndarray:
-        h = self.history
-        return np.column_stack([h[f"{prefix}_x"], h[f"{prefix}_y"], h[f"{prefix}_z"]])
+        return self.history.points(f"{prefix}_x", f"{prefix}_y", f"{prefix}_z")
 
     def scene(self, comparison: list[Comparison] | None = None) -> Scene:
         q_a, _ = self._actual()
