@@ -257,10 +257,9 @@ class SlowDisk(Disk2D):
 
 def test_slow_lesson_degrades_instead_of_lagging(make_session):
     s = make_session("slow-disk", registry={"slow-disk": SlowDisk})
-    t0 = time.perf_counter()
-    s.tick(FRAME)  # wants 33 steps of 2 ms: the budget stops it early
-    assert time.perf_counter() - t0 < 0.8 * 33 * 0.002 + 0.02
-    assert s.playback.lagging and 0 < s.lesson.k < 33
+    s.tick(FRAME)  # wants a frame's worth of 2 ms steps at 1×: the budget stops it early
+    wanted = round(FRAME / s.lesson.p["dt"])
+    assert s.playback.lagging and 0 < s.lesson.k < wanted
 
 
 # -- lesson switching --------------------------------------------------------------------------

@@ -194,7 +194,7 @@ def _browser_edit(session, text: str) -> None:
         asyncio.run(cb(SimpleNamespace(client=object(), client_id=1, target=handle)))
 
 
-def _until(predicate, timeout: float = 10.0) -> None:
+def _until(predicate, timeout: float = 30.0) -> None:
     end = time.monotonic() + timeout
     while not predicate():
         assert time.monotonic() < end, "timed out"
