@@ -42,15 +42,16 @@ def _frame_times(duration: float, fps: float, upto: float | None) -> np.ndarray:
 
 def _for_replay(lesson: Lesson, scene: Scene) -> Scene:
     """Nothing can be dragged in a replay: no drag handles, no "(drag)" captions; a title
-    with the time instead."""
+    instead."""
     for el in scene.elements:
         el.drag = None
         el.label = el.label.replace(" (drag)", "")
     c = np.asarray(scene.center, float)
     offset = np.array([-0.5, 0.55, 0.0]) * scene.extent if scene.view == "2d" else np.array(
         [0.0, 0.0, 0.6 * scene.extent])
+    # the time is the playback bar's: viser's replay client keeps a label's first text
     scene.elements.append(Label("replay_title", BLACK, position=c + offset,
-                                text=f"{lesson.title} · replay, t = {lesson.t:.2f} s"))
+                                text=f"{lesson.title} · replay (time on the bar below)"))
     return scene
 
 
