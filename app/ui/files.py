@@ -12,6 +12,7 @@ that must not stall the tab.
 
 from __future__ import annotations
 
+import logging
 import re
 from collections.abc import Callable
 from concurrent.futures import Future
@@ -27,6 +28,8 @@ from lessons.recording import RecordingError
 from .. import jobs
 from ..runs import run_csv, run_json_file
 from .notifier import Notifier
+
+log = logging.getLogger(__name__)
 
 MAX_UPLOAD_BYTES = recordings.MAX_UPLOAD_BYTES
 EXPORTS = ("CSV", "JSON")
@@ -126,7 +129,10 @@ class TabFiles:
         except Exception as exc:
             self.notifier.fail(exc, "Could not export the replay", stop=False)
             return
-        self.send(name, data)
+        try:
+            self.send(name, data)
+        except Exception:  # the tab closed while the replay was built: nobody to send it to
+            log.debug("replay not delivered", exc_info=True)
 
     def close(self) -> None:
         """Nothing to delete: uploads are shared by content and expire in the store."""
