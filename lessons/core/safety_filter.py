@@ -28,8 +28,11 @@ Solving order, every step:
    a·u(ν)). For a general H, the H-projection onto that row, if it lands in the box. A
    relaxation's optimum that meets every row is the optimum.
 3. Exact shortcut, stage 2: the constraints active at the last answer that needed clarabel (or
-   this stage), solved as equalities and kept only if certified; then the H-projection of
-   u_ref onto each other violated row, kept if it lands in the box and meets every row.
+   this stage), solved as equalities (one Cholesky solve) and kept only if certified; a failed
+   guess is corrected up to three times, as in a primal-dual active-set method (the most
+   negative multiplier leaves, else the most violated constraint joins), each guess certified
+   in full; then the H-projection of u_ref onto each other violated row, kept if it lands in
+   the box and meets every row. (H⁻¹ comes from H's Cholesky factor, once per step.)
 4. clarabel, on the dual of the QP restricted to a working set W of constraints (those u_ref
    violates, those active last time, those that stage 2's candidate violated):
    min ½λᵀGλ + (C_W u_ref - d_W)ᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, Jacobi-scaled. It has |W|
@@ -75,6 +78,7 @@ import time
 
 import clarabel
 import numpy as np
+from scipy.linalg.lapack import dposv, dpotrf, dpotrs
 
 from .barriers import stack
 from .clarabel_qp import DUAL_INFEASIBLE, OK, PRIMAL_INFEASIBLE, ClarabelQP, dual_qp
@@ -100,12 +104,37 @@ from .shortcuts import Box, interval, interval_fallback, project_box, project_on
 
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
 _INFEASIBLE = object()  # marker: infeasibility proven
+_STAGE2_ROUNDS = 4  # active-set corrections of the warm guess before clarabel is asked
 
 
 def _total(a: np.ndarray) -> float:
     """The sum of a 1-D array, for the one finiteness check of a step: as plain floats for the
     few numbers a step usually has (numpy's sum costs more than the adding)."""
     return sum(a.tolist()) if a.size <= 16 else float(a.sum())
+
+
+def _spd_solve(G: np.ndarray, c: np.ndarray) -> np.ndarray | None:
+    """G λ = c for the Gram matrix of the held constraints (SPD unless they are dependent):
+    one LAPACK Cholesky solve, None when G is not numerically positive definite."""
+    _, lam, info = dposv(G, c)
+    return lam if info == 0 and math.isfinite(_total(lam)) else None
+
+
+def _equalities_hold(g_S: list[float], c: list[float]) -> bool:
+    """C_S u = d_S to round-off: the residual of G λ = c (g_S = C_S u - d_S = G λ - c), in
+    plain floats (numpy's abs and max cost more than the few numbers)."""
+    return max(map(abs, g_S)) <= 1e-9 * (1.0 + max(map(abs, c)))
+
+
+def _spd_inverse(P: np.ndarray) -> np.ndarray:
+    """P⁻¹ of an SPD P from its Cholesky factor, LAPACK called directly (about a quarter of
+    ``np.linalg.inv``'s cost for m = 6); numpy's LU when P is not numerically SPD."""
+    c, info = dpotrf(P)
+    if info == 0:
+        inv, info = dpotrs(c, np.eye(len(P)))
+        if info == 0:
+            return inv
+    return np.linalg.inv(P)
 
 
 class SafetyFilter:
@@ -129,6 +158,7 @@ class SafetyFilter:
         self._Pinv: np.ndarray | None = None  # per solve, general H only
         self._warm = np.zeros(0, int)  # constraints active at the last stage-2/clarabel answer
         self._hint: np.ndarray | None = None
+        self._active = np.zeros(0, int)  # the set the last certified _certify held
         self._warm_first = False  # the last hard step needed stage 2 or clarabel
         self._was_infeasible = self._prev_infeasible = False
         self._fb_warm = np.zeros(0, int)  # constraints active at the last fallback answer
@@ -234,9 +264,9 @@ class SafetyFilter:
         self._hint = None
         if use_shortcut:
             if self._warm.size:  # stage 2
-                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None))
+                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None), _STAGE2_ROUNDS)
                 if u is not None:
-                    self._warm_first = True
+                    self._warm, self._warm_first = self._active, True
                     return FilterResult(u, SHORTCUT, A @ u - b, b, elapsed_us(t0))
             if easy and self._warm_first:
                 found = (project_one(u_ref, u0, margin, A, b, self.box, self._hinv_of(P)) if general
@@ -300,31 +330,50 @@ class SafetyFilter:
         if P is None:
             return M * self._Winv_col
         if self._Pinv is None:
-            self._Pinv = np.linalg.inv(P)
+            self._Pinv = _spd_inverse(P)
         return self._Pinv @ M
 
-    def _certify(self, S, u_ref, P, lay):
+    def _certify(self, S, u_ref, P, lay, rounds: int = 1):
         """The KKT point with the constraints S held with equality, if certified, else None.
         ``lay`` = (C, d, tol, gap, reg): the constraint layout, its tolerances, C u_ref - d, and
-        the fallback's ρ⁻¹ on the row multipliers (None for the QP itself). When the point is
-        computed but violates constraints, they are kept in ``self._hint`` for clarabel."""
+        the fallback's ρ⁻¹ on the row multipliers (None for the QP itself). With ``rounds`` > 1
+        a failed guess is corrected, as a primal-dual active-set step would: the most negative
+        multiplier leaves S, else the most violated constraint joins it (each new guess is
+        certified in full, so this only finds optima sooner, never different ones). When the
+        point is computed but violates constraints, they are kept in ``self._hint`` for
+        clarabel; ``self._active`` is the set that certified."""
         C, d, tol, gap, reg = lay
-        C_S = C[S]
-        X = self._hinv(C_S.T, P)
-        G = C_S @ X
-        if reg is not None:
-            G.flat[::len(S) + 1] += reg[S]
-        lam = small_solve(G, -gap[S])
-        if lam is None or not nonnegative(lam):
-            return None
-        u = u_ref + X @ lam
-        g = C @ u - d
-        if reg is not None:
-            g[S] += reg[S] * lam
-        bad = g < -tol
-        if not bad.any():
-            return u.clip(self.lo, self.hi)
-        self._hint = bad
+        S = S.tolist() if isinstance(S, np.ndarray) else list(S)
+        for _ in range(rounds):
+            if not S:
+                return None
+            C_S = C.take(S, 0)  # take: a third of fancy indexing's cost on these sizes
+            X = self._hinv(C_S.T, P)
+            G = C_S @ X
+            gap_S = gap.take(S)
+            if reg is not None:
+                G.flat[::len(S) + 1] += reg.take(S)
+                neg = small_solve(G, gap_S)  # -λ
+            else:
+                neg = _spd_solve(G, gap_S)
+            if neg is None:
+                return None
+            lam = -neg
+            if not nonnegative(lam):
+                S.pop(int(neg.argmax()))
+                continue
+            u = u_ref + X @ lam
+            g = C @ u - d
+            if reg is not None:
+                g[S] += reg.take(S) * lam
+            elif not _equalities_hold(g.take(S).tolist(), gap_S.tolist()):
+                return None  # G nearly singular: λ does not solve its system
+            if min((g + tol).tolist()) >= 0.0:
+                self._active = np.array(S)
+                return np.minimum(np.maximum(u, self.lo), self.hi)
+            bad = g < -tol
+            self._hint = bad if self._hint is None else self._hint | bad
+            S.append(int((g / (1.0 + np.abs(d))).argmin()))
         return None
 
     def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
