@@ -104,7 +104,8 @@ from .shortcuts import Box, interval, interval_fallback, project_box, project_on
 
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
 _INFEASIBLE = object()  # marker: infeasibility proven
-_STAGE2_ROUNDS = 4  # active-set corrections of the warm guess before clarabel is asked
+_STAGE2_ROUNDS = 4  # active-set guesses (the warm one, then corrections) before clarabel
+_FALLBACK_ROUNDS = 8  # the same for the infeasible fallback, whose active sets are larger
 
 
 def _total(a: np.ndarray) -> float:
@@ -159,6 +160,7 @@ class SafetyFilter:
         self._warm = np.zeros(0, int)  # constraints active at the last stage-2/clarabel answer
         self._hint: np.ndarray | None = None
         self._active = np.zeros(0, int)  # the set the last certified _certify held
+        self._rows_checked = False  # this step's single-row infeasibility proof has run
         self._warm_first = False  # the last hard step needed stage 2 or clarabel
         self._was_infeasible = self._prev_infeasible = False
         self._fb_warm = np.zeros(0, int)  # constraints active at the last fallback answer
@@ -226,11 +228,8 @@ class SafetyFilter:
             u = np.clip(np.zeros(m), self.lo, self.hi)
             return FilterResult(u, INVALID, np.zeros(k), np.zeros(k), elapsed_us(t0))
         self._iters = 0
-        if general:
-            P = 0.5 * (H + H.T)
-            self._Pinv = None
-        else:
-            P = None
+        self._Pinv = None  # P⁻¹, computed when first needed (general H only)
+        P = 0.5 * (H + H.T) if general else None
         if use_shortcut:
             easy = not general or self.box.contains(u_ref)
             if easy and holds(margin, b):
@@ -348,7 +347,7 @@ class SafetyFilter:
             if not S:
                 return None
             C_S = C.take(S, 0)  # take: a third of fancy indexing's cost on these sizes
-            X = self._hinv(C_S.T, P)
+            X = self._hinv(C_S.T, P) if self._Pinv is None else self._Pinv @ C_S.T
             G = C_S @ X
             gap_S = gap.take(S)
             if reg is not None:
@@ -358,14 +357,13 @@ class SafetyFilter:
                 neg = _spd_solve(G, gap_S)
             if neg is None:
                 return None
-            lam = -neg
-            if not nonnegative(lam):
+            if not nonnegative(-neg):
                 S.pop(int(neg.argmax()))
                 continue
-            u = u_ref + X @ lam
+            u = u_ref - X @ neg
             g = C @ u - d
             if reg is not None:
-                g[S] += reg.take(S) * lam
+                g[S] -= reg.take(S) * neg
             elif not _equalities_hold(g.take(S).tolist(), gap_S.tolist()):
                 return None  # G nearly singular: λ does not solve its system
             if min((g + tol).tolist()) >= 0.0:
@@ -376,10 +374,43 @@ class SafetyFilter:
             S.append(int((g / (1.0 + np.abs(d))).argmin()))
         return None
 
+    def _active_set_rounds(self, S, u_ref, P, lay, rounds: int = _FALLBACK_ROUNDS):
+        """The fallback's KKT point from a guessed active set S, corrected as the primal-dual
+        active-set method does (all at once: constraints with negative multipliers leave,
+        violated ones join), a few ``rounds``; each guess is certified in full by _certify.
+        The fallback's active sets are larger than the QP's (rows keep slacks), and one swap
+        per guess would take too many guesses. None when no guess certifies."""
+        C, d, tol, gap, reg = lay
+        seen = set()
+        for _ in range(rounds):
+            key = tuple(sorted(S.tolist()))
+            if not key or key in seen:  # a cycle: the guesses will not settle
+                return None
+            seen.add(key)
+            u = self._certify(S, u_ref, P, lay)
+            if u is not None:
+                return u
+            S = np.array(key)
+            X = self._hinv(C[S].T, P)
+            G = C[S] @ X
+            G.flat[::len(S) + 1] += reg[S]
+            neg = small_solve(G, gap[S])
+            if neg is None:
+                return None
+            u = u_ref - X @ neg
+            g = C @ u - d
+            out = np.ones(len(d), bool)
+            out[S] = False
+            S = np.concatenate([S[neg <= 0.0], np.flatnonzero(out & (g < -tol))])
+        return None
+
     def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
         lay = (self._C, self._d, tol, gap, None)
-        if self._prev_infeasible and not use_shortcut and self._row_impossible(A, b, tol):
-            return self._fallback(u_ref, A, b, P)  # infeasible steps come in runs
+        # The few-µs proof of infeasibility before any clarabel call: with the shortcuts on
+        # (unless solve already ran it after an infeasible step), and after an infeasible step.
+        self._rows_checked = use_shortcut or self._prev_infeasible
+        if use_shortcut != self._prev_infeasible and self._row_impossible(A, b, tol):
+            return self._fallback(u_ref, A, b, P)
         found = self._working_set(u_ref, P, lay, self._warm, A, b)
         if found is _INFEASIBLE:
             return self._fallback(u_ref, A, b, P)
@@ -403,7 +434,7 @@ class SafetyFilter:
         W = want.nonzero()[0]
         if W.size == 0:  # u_ref meets everything (only when asked to skip the shortcuts):
             W = np.array([int(gap.argmin())])  # clarabel still decides, on the tightest one
-        checked = reg is not None or self._prev_infeasible
+        checked = reg is not None or self._prev_infeasible or self._rows_checked
         for _ in range(_MAX_ROUNDS):
             w = W.size
             C_W = C[W]
@@ -508,8 +539,11 @@ class SafetyFilter:
         gap = Cr @ u_ref - dr
         lay = (Cr, dr, tol, gap, self._reg)
         self._hint = None
-        u = self._certify(self._fb_warm, u_ref, P, lay) if self._fb_warm.size else None
-        if u is None:
+        guess = self._fb_warm if self._fb_warm.size else self._fallback_guess(u_ref, gap, keep)
+        u = self._active_set_rounds(guess, u_ref, P, lay)
+        if u is not None:
+            self._fb_warm = self._active
+        else:
             found = self._working_set(u_ref, P, lay, self._fb_warm, A, b)
             if found is not None:
                 u, self._fb_warm = found
@@ -523,6 +557,16 @@ class SafetyFilter:
                 if u is None:
                     u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
         return u, self._fallback_status(u, A, b)[0]
+
+    def _fallback_guess(self, u_ref, gap, keep) -> np.ndarray:
+        """A first active set for the fallback with no earlier one to start from: the rows the
+        clipped u_ref violates (they keep a slack, so a positive multiplier) and the box sides
+        u_ref lies beyond."""
+        k, m = self.k, self.m
+        u0 = np.minimum(np.maximum(u_ref, self.lo), self.hi)
+        rows = np.flatnonzero((self._Cr[:k] @ u0 < self._dr[:k]) & keep)
+        held = np.flatnonzero(np.concatenate([gap[k:k + m] < 0.0, gap[k + m:] < 0.0]))
+        return np.concatenate([rows, k + held])
 
     def _fallback_clarabel(self, u_ref, An, bn, Pm, general: bool) -> np.ndarray:
         """The fallback as a primal QP in (u, t), t = √ρ s, for when the dual path fails
