@@ -40,8 +40,9 @@ Solving order, every step:
    box. clarabel only has to tell the active constraints apart (tolerance 1e-6): they are
    polished and certified as in stage 2 (dependent active rows at a degenerate vertex shed
    their smallest multipliers). A constraint outside W that the answer violates joins W and
-   clarabel runs again (but first, a row that no input in the box meets proves the step
-   infeasible; after an infeasible step that is checked before any QP). A Farkas certificate,
+   clarabel runs again. Before the first clarabel call (and, after an infeasible step, before
+   any stage), a row that no input in the box meets proves the step infeasible (go to 5), for a
+   few µs. A Farkas certificate,
    checked from clarabel's unbounded dual, also proves the step infeasible (go to 5). If
    certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
    is polished; an answer that still cannot be certified is applied with status
@@ -50,8 +51,10 @@ Solving order, every step:
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
    feasible; with s = λ/ρ eliminated (s >= 0 is implied) it is step 4's dual with ρ⁻¹ added on
-   the row multipliers, so it is solved and certified the same way (warm-started from the last
-   infeasible step's active set). Should that fail, a semismooth Newton iteration on the
+   the row multipliers, so it is certified the same way: first from a guessed active set (the
+   last fallback's, else the rows the clipped u_ref violates and the box sides u_ref passes),
+   corrected by a few primal-dual active-set rounds, then by the working-set path with
+   clarabel. Should that fail, a semismooth Newton iteration on the
    primal (violated rows and held box sides, from the clipped u_ref, then from clarabel's
    answer to the primal in (u, √ρ s)) finds and certifies it. The
    answer is applied and the step is reported as ``infeasible``, with each row's remaining
