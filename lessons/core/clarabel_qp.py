@@ -3,6 +3,8 @@ pattern, refreshed with ``update`` each step, with settings measured on these sm
 
 from __future__ import annotations
 
+import threading
+
 import clarabel
 import numpy as np
 from scipy import sparse
@@ -87,3 +89,20 @@ def dual_qp(w: int) -> ClarabelQP:
     eye = np.eye(w, dtype=bool)
     return ClarabelQP(np.ones((w, w), bool), eye, [clarabel.NonnegativeConeT(w)],
                       tol=DUAL_TOL_IPM, P0=np.eye(w), A0=-np.eye(w), b0=np.zeros(w))
+
+
+_local = threading.local()
+
+
+def shared_dual_qp(w: int) -> ClarabelQP:
+    """``dual_qp(w)``, built once per thread and size and shared by every filter of that thread:
+    it depends on w alone (each solve sends all of G and c), and building one costs ~150 µs,
+    which a lesson rebuilt on reset or a parameter change would otherwise pay again for each
+    working-set size. Per thread, because a clarabel solver is not safe to share across them."""
+    cache = getattr(_local, "duals", None)
+    if cache is None:
+        cache = _local.duals = {}
+    qp = cache.get(w)
+    if qp is None:
+        qp = cache[w] = dual_qp(w)
+    return qp

@@ -52,11 +52,11 @@ Solving order, every step:
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
    feasible; with s = λ/ρ eliminated (s >= 0 is implied) it is step 4's dual with ρ⁻¹ added on
    the row multipliers, so it is certified the same way: first from a guessed active set (the
-   last fallback's, else the rows the clipped u_ref violates and the box sides u_ref passes),
-   corrected by a few primal-dual active-set rounds, then by the working-set path with
-   clarabel. Should that fail, a semismooth Newton iteration on the
-   primal (violated rows and held box sides, from the clipped u_ref, then from clarabel's
-   answer to the primal in (u, √ρ s)) finds and certifies it. The
+   last fallback's, then the box vertex where the row least met over the box comes closest to
+   holding: the sides it holds and the rows it violates), corrected as in stage 2 (up to
+   eight guesses), then by the working-set path with clarabel. Should that fail, a semismooth
+   Newton iteration on the primal (violated rows and held box sides, from the clipped u_ref,
+   then from clarabel's answer to the primal in (u, √ρ s)) finds and certifies it. The
    answer is applied and the step is reported as ``infeasible``, with each row's remaining
    violation in ``slack``. (A violation below 1e-7 relative is round-off, and the step counts
    as solved.)
@@ -67,7 +67,8 @@ The filter never raises on numbers and never returns NaN: non-finite inputs give
 Where each part lives: ``filter_result`` (statuses, tolerances, the result), ``shortcuts``
 (stages 1 and the m = 1 closed forms), ``kkt`` (certifying an active set, infeasibility proofs,
 the fallback's Newton polish), ``clarabel_qp`` (the solver over a fixed sparsity pattern; it
-takes any list of cone blocks, so a second-order-cone row can join the nonnegative rows),
+takes any list of cone blocks, so a second-order-cone row can join the nonnegative rows; the
+working-set duals, one per size, are built once per thread and shared by its filters),
 ``cone`` (a quadratic cone beside the rows: lesson 4's discrete energy condition, its exact
 projection and its clarabel second-order-cone block), and here the ``SafetyFilter`` that runs
 the stages in order, keeps what carries over between steps (warm active sets, the last step's
@@ -84,7 +85,7 @@ import numpy as np
 from scipy.linalg.lapack import dposv, dpotrf, dpotrs
 
 from .barriers import stack
-from .clarabel_qp import DUAL_INFEASIBLE, OK, PRIMAL_INFEASIBLE, ClarabelQP, dual_qp
+from .clarabel_qp import DUAL_INFEASIBLE, OK, PRIMAL_INFEASIBLE, ClarabelQP, shared_dual_qp
 from .cone import ConeQP
 from .filter_result import (
     BAD,
@@ -102,7 +103,7 @@ from .filter_result import (
     elapsed_us,
     holds,
 )
-from .kkt import farkas, nonnegative, penalised_newton, polish, small_solve
+from .kkt import farkas, nonnegative, penalised_newton, polish
 from .shortcuts import Box, interval, interval_fallback, project_box, project_one, project_rest
 
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
@@ -171,7 +172,6 @@ class SafetyFilter:
         self._dr = np.zeros(n_con)
         self._reg = np.zeros(n_con)
         self._reg[:k] = 1.0 / SLACK_WEIGHT
-        self._duals: dict[int, ClarabelQP] = {}
         self._primals: dict[tuple[int, bool], ClarabelQP] = {}
         self._relaxed: dict[tuple[int, bool], ClarabelQP] = {}
         self._iters = 0
@@ -355,9 +355,7 @@ class SafetyFilter:
             gap_S = gap.take(S)
             if reg is not None:
                 G.flat[::len(S) + 1] += reg.take(S)
-                neg = small_solve(G, gap_S)  # -λ
-            else:
-                neg = _spd_solve(G, gap_S)
+            neg = _spd_solve(G, gap_S)  # -λ
             if neg is None:
                 return None
             if not nonnegative(-neg):
@@ -367,44 +365,19 @@ class SafetyFilter:
             g = C @ u - d
             if reg is not None:
                 g[S] -= reg.take(S) * neg
-            elif not _equalities_hold(g.take(S).tolist(), gap_S.tolist()):
+            if not _equalities_hold(g.take(S).tolist(), gap_S.tolist()):
                 return None  # G nearly singular: λ does not solve its system
             if min((g + tol).tolist()) >= 0.0:
                 self._active = np.array(S)
                 return np.minimum(np.maximum(u, self.lo), self.hi)
             bad = g < -tol
             self._hint = bad if self._hint is None else self._hint | bad
-            S.append(int((g / (1.0 + np.abs(d))).argmin()))
-        return None
-
-    def _active_set_rounds(self, S, u_ref, P, lay, rounds: int = _FALLBACK_ROUNDS):
-        """The fallback's KKT point from a guessed active set S, corrected as the primal-dual
-        active-set method does (all at once: constraints with negative multipliers leave,
-        violated ones join), a few ``rounds``; each guess is certified in full by _certify.
-        The fallback's active sets are larger than the QP's (rows keep slacks), and one swap
-        per guess would take too many guesses. None when no guess certifies."""
-        C, d, tol, gap, reg = lay
-        seen = set()
-        for _ in range(rounds):
-            key = tuple(sorted(S.tolist()))
-            if not key or key in seen:  # a cycle: the guesses will not settle
+            worst = g / (1.0 + np.abs(d))
+            worst[S] = np.inf  # held ones stay (round-off could rank one first)
+            j = int(worst.argmin())
+            if not bad[j]:
                 return None
-            seen.add(key)
-            u = self._certify(S, u_ref, P, lay)
-            if u is not None:
-                return u
-            S = np.array(key)
-            X = self._hinv(C[S].T, P)
-            G = C[S] @ X
-            G.flat[::len(S) + 1] += reg[S]
-            neg = small_solve(G, gap[S])
-            if neg is None:
-                return None
-            u = u_ref - X @ neg
-            g = C @ u - d
-            out = np.ones(len(d), bool)
-            out[S] = False
-            S = np.concatenate([S[neg <= 0.0], np.flatnonzero(out & (g < -tol))])
+            S.append(j)
         return None
 
     def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
@@ -446,9 +419,7 @@ class SafetyFilter:
             if reg is not None:
                 G.flat[::w + 1] += reg[W]
             Gl, gl = G.tolist(), gap[W].tolist()  # gap[W] = C_W u_ref - d_W: the linear term
-            dual = self._duals.get(w)
-            if dual is None:
-                dual = self._duals[w] = dual_qp(w)
+            dual = shared_dual_qp(w)
             # Jacobi scaling (each constraint to unit P⁻¹-norm) saves ~2 iterations; a row with
             # no gradient keeps scale 1 (it is infeasible or irrelevant, and clarabel says so).
             # The few numbers go to clarabel as plain floats, upper triangle in CSC order.
@@ -542,8 +513,10 @@ class SafetyFilter:
         gap = Cr @ u_ref - dr
         lay = (Cr, dr, tol, gap, self._reg)
         self._hint = None
-        guess = self._fb_warm if self._fb_warm.size else self._fallback_guess(u_ref, gap, keep)
-        u = self._active_set_rounds(guess, u_ref, P, lay)
+        u = None
+        for guess in (self._fb_warm, self._fallback_guess(u_ref, keep)):
+            if u is None and guess.size:  # the last fallback's active set, then a fresh guess
+                u = self._certify(guess, u_ref, P, lay, _FALLBACK_ROUNDS)
         if u is not None:
             self._fb_warm = self._active
         else:
@@ -561,15 +534,20 @@ class SafetyFilter:
                     u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
         return u, self._fallback_status(u, A, b)[0]
 
-    def _fallback_guess(self, u_ref, gap, keep) -> np.ndarray:
-        """A first active set for the fallback with no earlier one to start from: the rows the
-        clipped u_ref violates (they keep a slack, so a positive multiplier) and the box sides
-        u_ref lies beyond."""
+    def _fallback_guess(self, u_ref, keep) -> np.ndarray:
+        """A first active set for the fallback: at the box vertex where the row least met
+        over the box comes closest to holding, the box sides that vertex holds (where the row
+        has a gradient) and the rows it violates (they keep a slack, so a positive multiplier).
+        The fallback answer tends to sit there, and _certify's rounds correct the rest."""
         k, m = self.k, self.m
-        u0 = np.minimum(np.maximum(u_ref, self.lo), self.hi)
-        rows = np.flatnonzero((self._Cr[:k] @ u0 < self._dr[:k]) & keep)
-        held = np.flatnonzero(np.concatenate([gap[k:k + m] < 0.0, gap[k + m:] < 0.0]))
-        return np.concatenate([rows, k + held])
+        Cr, dr = self._Cr, self._dr
+        lo, hi = self.lo, self.hi
+        reach = Cr[:k] @ self.box.mid + np.abs(Cr[:k]) @ self.box.rad - dr[:k]
+        a = Cr[int(np.where(keep, reach, np.inf).argmin())]
+        up, down = a > 1e-9, a < -1e-9
+        v = np.where(up, hi, np.where(down, lo, np.minimum(np.maximum(u_ref, lo), hi)))
+        rows = np.flatnonzero((Cr[:k] @ v < dr[:k]) & keep)
+        return np.concatenate([rows, k + np.flatnonzero(down), k + m + np.flatnonzero(up)])
 
     def _fallback_clarabel(self, u_ref, An, bn, Pm, general: bool) -> np.ndarray:
         """The fallback as a primal QP in (u, t), t = √ρ s, for when the dual path fails
