@@ -40,10 +40,10 @@ Solving order, every step:
    box. clarabel only has to tell the active constraints apart (tolerance 1e-6): they are
    polished and certified as in stage 2 (dependent active rows at a degenerate vertex shed
    their smallest multipliers). A constraint outside W that the answer violates joins W and
-   clarabel runs again. Before the first clarabel call (and, after an infeasible step, before
-   any stage), a row that no input in the box meets proves the step infeasible (go to 5), for a
-   few µs. A Farkas certificate,
-   checked from clarabel's unbounded dual, also proves the step infeasible (go to 5). If
+   clarabel runs again. A row that no input in the box meets proves the step infeasible (go
+   to 5) for a few µs: checked once stage 2 fails (after an infeasible step, before stage 1;
+   without the shortcuts, before clarabel runs a second time). A Farkas certificate, checked
+   from clarabel's unbounded dual, also proves the step infeasible (go to 5). If
    certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
    is polished; an answer that still cannot be certified is applied with status
    ``uncertified``, never ``solved``.
@@ -51,10 +51,11 @@ Solving order, every step:
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
    feasible; with s = λ/ρ eliminated (s >= 0 is implied) it is step 4's dual with ρ⁻¹ added on
-   the row multipliers, so it is certified the same way: first from a guessed active set (the
-   last fallback's, then the box vertex where the row least met over the box comes closest to
-   holding: the sides it holds and the rows it violates), corrected as in stage 2 (up to
-   eight guesses), then by the working-set path with clarabel. Should that fail, a semismooth
+   the row multipliers, so it is certified the same way: first from guessed active sets (the
+   box vertex where the row least met over the box comes closest to holding: the sides it
+   holds and the rows it violates; and the last fallback's, tried first when the last step was
+   infeasible too), each corrected as in stage 2 (up to eight guesses), then by the
+   working-set path with clarabel. Should that fail, a semismooth
    Newton iteration on the primal (violated rows and held box sides, from the clipped u_ref,
    then from clarabel's answer to the primal in (u, √ρ s)) finds and certifies it. The
    answer is applied and the step is reported as ``infeasible``, with each row's remaining
@@ -270,6 +271,10 @@ class SafetyFilter:
                 if u is not None:
                     self._warm, self._warm_first = self._active, True
                     return FilterResult(u, SHORTCUT, A @ u - b, b, elapsed_us(t0))
+            if not self._prev_infeasible and self._row_impossible(A, b, tol):
+                # the few-µs proof of infeasibility, before the costlier stages
+                u, status = self._fallback(u_ref, A, b, P)
+                return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
             if easy and self._warm_first:
                 found = (project_one(u_ref, u0, margin, A, b, self.box, self._hinv_of(P)) if general
                          else project_box(u_ref, u0, margin, A, b, self.box, self.W))  # stage 1
@@ -382,10 +387,9 @@ class SafetyFilter:
 
     def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
         lay = (self._C, self._d, tol, gap, None)
-        # The few-µs proof of infeasibility before any clarabel call: with the shortcuts on
-        # (unless solve already ran it after an infeasible step), and after an infeasible step.
+        # With the shortcuts on, solve has run the few-µs proof of infeasibility already.
         self._rows_checked = use_shortcut or self._prev_infeasible
-        if use_shortcut != self._prev_infeasible and self._row_impossible(A, b, tol):
+        if self._prev_infeasible and not use_shortcut and self._row_impossible(A, b, tol):
             return self._fallback(u_ref, A, b, P)
         found = self._working_set(u_ref, P, lay, self._warm, A, b)
         if found is _INFEASIBLE:
@@ -514,8 +518,11 @@ class SafetyFilter:
         lay = (Cr, dr, tol, gap, self._reg)
         self._hint = None
         u = None
-        for guess in (self._fb_warm, self._fallback_guess(u_ref, keep)):
-            if u is None and guess.size:  # the last fallback's active set, then a fresh guess
+        guesses = [self._fb_warm, self._fallback_guess(u_ref, keep)]
+        if not self._prev_infeasible:  # an old active set: the fresh guess is the better bet
+            guesses.reverse()
+        for guess in guesses:
+            if u is None and guess.size:
                 u = self._certify(guess, u_ref, P, lay, _FALLBACK_ROUNDS)
         if u is not None:
             self._fb_warm = self._active
