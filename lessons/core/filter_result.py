@@ -54,9 +54,12 @@ class FilterResult:
 def holds(margin: np.ndarray, b: np.ndarray) -> bool:
     """All rows hold up to a relative round-off tolerance (scale computed only if needed)."""
     if margin.size <= 16:  # as plain floats (NaN fails the test, as numpy's min would)
-        if all(x >= 0.0 for x in margin.tolist()):
+        ms = margin.tolist()
+        if all(x >= 0.0 for x in ms):
             return True
-    elif float(margin.min()) >= 0.0:
+        # the first row beyond round-off settles it (hard steps fail fast)
+        return all(x >= -FEAS_TOL * (1.0 + abs(bi)) for x, bi in zip(ms, b.tolist(), strict=True))
+    if float(margin.min()) >= 0.0:
         return True
     return bool((margin >= -FEAS_TOL * (1.0 + np.abs(b))).all())
 

@@ -104,7 +104,7 @@ from .filter_result import (
     elapsed_us,
     holds,
 )
-from .kkt import farkas, nonnegative, penalised_newton, polish
+from .kkt import farkas, penalised_newton, polish
 from .shortcuts import Box, interval, interval_fallback, project_box, project_one, project_rest
 
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
@@ -132,12 +132,24 @@ def _equalities_hold(g_S: list[float], c: list[float]) -> bool:
     return max(map(abs, g_S)) <= 1e-9 * (1.0 + max(map(abs, c)))
 
 
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(m: int) -> np.ndarray:
+    """The m×m identity, built once (dpotrs does not write into its right-hand side)."""
+    eye = _EYES.get(m)
+    if eye is None:
+        eye = _EYES[m] = np.eye(m)
+        eye.flags.writeable = False
+    return eye
+
+
 def _spd_inverse(P: np.ndarray) -> np.ndarray:
     """P⁻¹ of an SPD P from its Cholesky factor, LAPACK called directly (about a quarter of
     ``np.linalg.inv``'s cost for m = 6); numpy's LU when P is not numerically SPD."""
     c, info = dpotrf(P)
     if info == 0:
-        inv, info = dpotrs(c, np.eye(len(P)))
+        inv, info = dpotrs(c, _eye(len(P)))
         if info == 0:
             return inv
     return np.linalg.inv(P)
@@ -363,7 +375,8 @@ class SafetyFilter:
             neg = _spd_solve(G, gap_S)  # -λ
             if neg is None:
                 return None
-            if not nonnegative(-neg):
+            vals = neg.tolist()  # -λ: λ >= 0 up to round-off, in plain floats
+            if max(vals) > DUAL_TOL * (1.0 + max(map(abs, vals))):
                 S.pop(int(neg.argmax()))
                 continue
             u = u_ref - X @ neg
