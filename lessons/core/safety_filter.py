@@ -28,8 +28,11 @@ Solving order, every step:
    a·u(ν)). For a general H, the H-projection onto that row, if it lands in the box. A
    relaxation's optimum that meets every row is the optimum.
 3. Exact shortcut, stage 2: the constraints active at the last answer that needed clarabel (or
-   this stage), solved as equalities and kept only if certified; then the H-projection of
-   u_ref onto each other violated row, kept if it lands in the box and meets every row.
+   this stage), solved as equalities (one Cholesky solve) and kept only if certified; a failed
+   guess is corrected up to three times, as in a primal-dual active-set method (the most
+   negative multiplier leaves, else the most violated constraint joins), each guess certified
+   in full; then the H-projection of u_ref onto each other violated row, kept if it lands in
+   the box and meets every row. (H⁻¹ comes from H's Cholesky factor, once per step.)
 4. clarabel, on the dual of the QP restricted to a working set W of constraints (those u_ref
    violates, those active last time, those that stage 2's candidate violated):
    min ½λᵀGλ + (C_W u_ref - d_W)ᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, Jacobi-scaled. It has |W|
@@ -37,9 +40,10 @@ Solving order, every step:
    box. clarabel only has to tell the active constraints apart (tolerance 1e-6): they are
    polished and certified as in stage 2 (dependent active rows at a degenerate vertex shed
    their smallest multipliers). A constraint outside W that the answer violates joins W and
-   clarabel runs again (but first, a row that no input in the box meets proves the step
-   infeasible; after an infeasible step that is checked before any QP). A Farkas certificate,
-   checked from clarabel's unbounded dual, also proves the step infeasible (go to 5). If
+   clarabel runs again. A row that no input in the box meets proves the step infeasible (go
+   to 5) for a few µs: checked once stage 2 fails (after an infeasible step, before stage 1;
+   without the shortcuts, before clarabel runs a second time). A Farkas certificate, checked
+   from clarabel's unbounded dual, also proves the step infeasible (go to 5). If
    certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
    is polished; an answer that still cannot be certified is applied with status
    ``uncertified``, never ``solved``.
@@ -47,10 +51,13 @@ Solving order, every step:
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
    feasible; with s = λ/ρ eliminated (s >= 0 is implied) it is step 4's dual with ρ⁻¹ added on
-   the row multipliers, so it is solved and certified the same way (warm-started from the last
-   infeasible step's active set). Should that fail, a semismooth Newton iteration on the
-   primal (violated rows and held box sides, from the clipped u_ref, then from clarabel's
-   answer to the primal in (u, √ρ s)) finds and certifies it. The
+   the row multipliers, so it is certified the same way: first from guessed active sets (the
+   box vertex where the row least met over the box comes closest to holding: the sides it
+   holds and the rows it violates; and the last fallback's, tried first when the last step was
+   infeasible too), each corrected as in stage 2 (up to eight guesses), then by the
+   working-set path with clarabel. Should that fail, a semismooth
+   Newton iteration on the primal (violated rows and held box sides, from the clipped u_ref,
+   then from clarabel's answer to the primal in (u, √ρ s)) finds and certifies it. The
    answer is applied and the step is reported as ``infeasible``, with each row's remaining
    violation in ``slack``. (A violation below 1e-7 relative is round-off, and the step counts
    as solved.)
@@ -61,7 +68,8 @@ The filter never raises on numbers and never returns NaN: non-finite inputs give
 Where each part lives: ``filter_result`` (statuses, tolerances, the result), ``shortcuts``
 (stages 1 and the m = 1 closed forms), ``kkt`` (certifying an active set, infeasibility proofs,
 the fallback's Newton polish), ``clarabel_qp`` (the solver over a fixed sparsity pattern; it
-takes any list of cone blocks, so a second-order-cone row can join the nonnegative rows),
+takes any list of cone blocks, so a second-order-cone row can join the nonnegative rows; the
+working-set duals, one per size, are built once per thread and shared by its filters),
 ``cone`` (a quadratic cone beside the rows: lesson 4's discrete energy condition, its exact
 projection and its clarabel second-order-cone block), and here the ``SafetyFilter`` that runs
 the stages in order, keeps what carries over between steps (warm active sets, the last step's
@@ -75,9 +83,10 @@ import time
 
 import clarabel
 import numpy as np
+from scipy.linalg.lapack import dposv, dpotrf, dpotrs
 
 from .barriers import stack
-from .clarabel_qp import DUAL_INFEASIBLE, OK, PRIMAL_INFEASIBLE, ClarabelQP, dual_qp
+from .clarabel_qp import DUAL_INFEASIBLE, OK, PRIMAL_INFEASIBLE, ClarabelQP, shared_dual_qp
 from .cone import ConeQP
 from .filter_result import (
     BAD,
@@ -95,17 +104,55 @@ from .filter_result import (
     elapsed_us,
     holds,
 )
-from .kkt import farkas, nonnegative, penalised_newton, polish, small_solve
+from .kkt import farkas, penalised_newton, polish
 from .shortcuts import Box, interval, interval_fallback, project_box, project_one, project_rest
 
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
 _INFEASIBLE = object()  # marker: infeasibility proven
+_STAGE2_ROUNDS = 4  # active-set guesses (the warm one, then corrections) before clarabel
+_FALLBACK_ROUNDS = 8  # the same for the infeasible fallback, whose active sets are larger
 
 
 def _total(a: np.ndarray) -> float:
     """The sum of a 1-D array, for the one finiteness check of a step: as plain floats for the
     few numbers a step usually has (numpy's sum costs more than the adding)."""
     return sum(a.tolist()) if a.size <= 16 else float(a.sum())
+
+
+def _spd_solve(G: np.ndarray, c: np.ndarray) -> np.ndarray | None:
+    """G λ = c for the Gram matrix of the held constraints (SPD unless they are dependent):
+    one LAPACK Cholesky solve, None when G is not numerically positive definite."""
+    _, lam, info = dposv(G, c)
+    return lam if info == 0 and math.isfinite(_total(lam)) else None
+
+
+def _equalities_hold(g_S: list[float], c: list[float]) -> bool:
+    """C_S u = d_S to round-off: the residual of G λ = c (g_S = C_S u - d_S = G λ - c), in
+    plain floats (numpy's abs and max cost more than the few numbers)."""
+    return max(map(abs, g_S)) <= 1e-9 * (1.0 + max(map(abs, c)))
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(m: int) -> np.ndarray:
+    """The m×m identity, built once (dpotrs does not write into its right-hand side)."""
+    eye = _EYES.get(m)
+    if eye is None:
+        eye = _EYES[m] = np.eye(m)
+        eye.flags.writeable = False
+    return eye
+
+
+def _spd_inverse(P: np.ndarray) -> np.ndarray:
+    """P⁻¹ of an SPD P from its Cholesky factor, LAPACK called directly (about a quarter of
+    ``np.linalg.inv``'s cost for m = 6); numpy's LU when P is not numerically SPD."""
+    c, info = dpotrf(P)
+    if info == 0:
+        inv, info = dpotrs(c, _eye(len(P)))
+        if info == 0:
+            return inv
+    return np.linalg.inv(P)
 
 
 class SafetyFilter:
@@ -129,6 +176,8 @@ class SafetyFilter:
         self._Pinv: np.ndarray | None = None  # per solve, general H only
         self._warm = np.zeros(0, int)  # constraints active at the last stage-2/clarabel answer
         self._hint: np.ndarray | None = None
+        self._active = np.zeros(0, int)  # the set the last certified _certify held
+        self._rows_checked = False  # this step's single-row infeasibility proof has run
         self._warm_first = False  # the last hard step needed stage 2 or clarabel
         self._was_infeasible = self._prev_infeasible = False
         self._fb_warm = np.zeros(0, int)  # constraints active at the last fallback answer
@@ -136,7 +185,6 @@ class SafetyFilter:
         self._dr = np.zeros(n_con)
         self._reg = np.zeros(n_con)
         self._reg[:k] = 1.0 / SLACK_WEIGHT
-        self._duals: dict[int, ClarabelQP] = {}
         self._primals: dict[tuple[int, bool], ClarabelQP] = {}
         self._relaxed: dict[tuple[int, bool], ClarabelQP] = {}
         self._iters = 0
@@ -196,11 +244,8 @@ class SafetyFilter:
             u = np.clip(np.zeros(m), self.lo, self.hi)
             return FilterResult(u, INVALID, np.zeros(k), np.zeros(k), elapsed_us(t0))
         self._iters = 0
-        if general:
-            P = 0.5 * (H + H.T)
-            self._Pinv = None
-        else:
-            P = None
+        self._Pinv = None  # P⁻¹, computed when first needed (general H only)
+        P = 0.5 * (H + H.T) if general else None
         if use_shortcut:
             easy = not general or self.box.contains(u_ref)
             if easy and holds(margin, b):
@@ -234,10 +279,14 @@ class SafetyFilter:
         self._hint = None
         if use_shortcut:
             if self._warm.size:  # stage 2
-                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None))
+                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None), _STAGE2_ROUNDS)
                 if u is not None:
-                    self._warm_first = True
+                    self._warm, self._warm_first = self._active, True
                     return FilterResult(u, SHORTCUT, A @ u - b, b, elapsed_us(t0))
+            if not self._prev_infeasible and self._row_impossible(A, b, tol):
+                # the few-µs proof of infeasibility, before the costlier stages
+                u, status = self._fallback(u_ref, A, b, P)
+                return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
             if easy and self._warm_first:
                 found = (project_one(u_ref, u0, margin, A, b, self.box, self._hinv_of(P)) if general
                          else project_box(u_ref, u0, margin, A, b, self.box, self.W))  # stage 1
@@ -300,37 +349,61 @@ class SafetyFilter:
         if P is None:
             return M * self._Winv_col
         if self._Pinv is None:
-            self._Pinv = np.linalg.inv(P)
+            self._Pinv = _spd_inverse(P)
         return self._Pinv @ M
 
-    def _certify(self, S, u_ref, P, lay):
+    def _certify(self, S, u_ref, P, lay, rounds: int = 1):
         """The KKT point with the constraints S held with equality, if certified, else None.
         ``lay`` = (C, d, tol, gap, reg): the constraint layout, its tolerances, C u_ref - d, and
-        the fallback's ρ⁻¹ on the row multipliers (None for the QP itself). When the point is
-        computed but violates constraints, they are kept in ``self._hint`` for clarabel."""
+        the fallback's ρ⁻¹ on the row multipliers (None for the QP itself). With ``rounds`` > 1
+        a failed guess is corrected, as a primal-dual active-set step would: the most negative
+        multiplier leaves S, else the most violated constraint joins it (each new guess is
+        certified in full, so this only finds optima sooner, never different ones). When the
+        point is computed but violates constraints, they are kept in ``self._hint`` for
+        clarabel; ``self._active`` is the set that certified."""
         C, d, tol, gap, reg = lay
-        C_S = C[S]
-        X = self._hinv(C_S.T, P)
-        G = C_S @ X
-        if reg is not None:
-            G.flat[::len(S) + 1] += reg[S]
-        lam = small_solve(G, -gap[S])
-        if lam is None or not nonnegative(lam):
-            return None
-        u = u_ref + X @ lam
-        g = C @ u - d
-        if reg is not None:
-            g[S] += reg[S] * lam
-        bad = g < -tol
-        if not bad.any():
-            return u.clip(self.lo, self.hi)
-        self._hint = bad
+        S = S.tolist() if isinstance(S, np.ndarray) else list(S)
+        for _ in range(rounds):
+            if not S:
+                return None
+            C_S = C.take(S, 0)  # take: a third of fancy indexing's cost on these sizes
+            X = self._hinv(C_S.T, P) if self._Pinv is None else self._Pinv @ C_S.T
+            G = C_S @ X
+            gap_S = gap.take(S)
+            if reg is not None:
+                G.flat[::len(S) + 1] += reg.take(S)
+            neg = _spd_solve(G, gap_S)  # -λ
+            if neg is None:
+                return None
+            vals = neg.tolist()  # -λ: λ >= 0 up to round-off, in plain floats
+            if max(vals) > DUAL_TOL * (1.0 + max(map(abs, vals))):
+                S.pop(int(neg.argmax()))
+                continue
+            u = u_ref - X @ neg
+            g = C @ u - d
+            if reg is not None:
+                g[S] -= reg.take(S) * neg
+            if not _equalities_hold(g.take(S).tolist(), gap_S.tolist()):
+                return None  # G nearly singular: λ does not solve its system
+            if min((g + tol).tolist()) >= 0.0:
+                self._active = np.array(S)
+                return np.minimum(np.maximum(u, self.lo), self.hi)
+            bad = g < -tol
+            self._hint = bad if self._hint is None else self._hint | bad
+            worst = g / (1.0 + np.abs(d))
+            worst[S] = np.inf  # held ones stay (round-off could rank one first)
+            j = int(worst.argmin())
+            if not bad[j]:
+                return None
+            S.append(j)
         return None
 
     def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
         lay = (self._C, self._d, tol, gap, None)
+        # With the shortcuts on, solve has run the few-µs proof of infeasibility already.
+        self._rows_checked = use_shortcut or self._prev_infeasible
         if self._prev_infeasible and not use_shortcut and self._row_impossible(A, b, tol):
-            return self._fallback(u_ref, A, b, P)  # infeasible steps come in runs
+            return self._fallback(u_ref, A, b, P)
         found = self._working_set(u_ref, P, lay, self._warm, A, b)
         if found is _INFEASIBLE:
             return self._fallback(u_ref, A, b, P)
@@ -354,7 +427,7 @@ class SafetyFilter:
         W = want.nonzero()[0]
         if W.size == 0:  # u_ref meets everything (only when asked to skip the shortcuts):
             W = np.array([int(gap.argmin())])  # clarabel still decides, on the tightest one
-        checked = reg is not None or self._prev_infeasible
+        checked = reg is not None or self._prev_infeasible or self._rows_checked
         for _ in range(_MAX_ROUNDS):
             w = W.size
             C_W = C[W]
@@ -363,9 +436,7 @@ class SafetyFilter:
             if reg is not None:
                 G.flat[::w + 1] += reg[W]
             Gl, gl = G.tolist(), gap[W].tolist()  # gap[W] = C_W u_ref - d_W: the linear term
-            dual = self._duals.get(w)
-            if dual is None:
-                dual = self._duals[w] = dual_qp(w)
+            dual = shared_dual_qp(w)
             # Jacobi scaling (each constraint to unit P⁻¹-norm) saves ~2 iterations; a row with
             # no gradient keeps scale 1 (it is infeasible or irrelevant, and clarabel says so).
             # The few numbers go to clarabel as plain floats, upper triangle in CSC order.
@@ -459,8 +530,16 @@ class SafetyFilter:
         gap = Cr @ u_ref - dr
         lay = (Cr, dr, tol, gap, self._reg)
         self._hint = None
-        u = self._certify(self._fb_warm, u_ref, P, lay) if self._fb_warm.size else None
-        if u is None:
+        u = None
+        guesses = [self._fb_warm, self._fallback_guess(u_ref, keep)]
+        if not self._prev_infeasible:  # an old active set: the fresh guess is the better bet
+            guesses.reverse()
+        for guess in guesses:
+            if u is None and guess.size:
+                u = self._certify(guess, u_ref, P, lay, _FALLBACK_ROUNDS)
+        if u is not None:
+            self._fb_warm = self._active
+        else:
             found = self._working_set(u_ref, P, lay, self._fb_warm, A, b)
             if found is not None:
                 u, self._fb_warm = found
@@ -474,6 +553,21 @@ class SafetyFilter:
                 if u is None:
                     u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
         return u, self._fallback_status(u, A, b)[0]
+
+    def _fallback_guess(self, u_ref, keep) -> np.ndarray:
+        """A first active set for the fallback: at the box vertex where the row least met
+        over the box comes closest to holding, the box sides that vertex holds (where the row
+        has a gradient) and the rows it violates (they keep a slack, so a positive multiplier).
+        The fallback answer tends to sit there, and _certify's rounds correct the rest."""
+        k, m = self.k, self.m
+        Cr, dr = self._Cr, self._dr
+        lo, hi = self.lo, self.hi
+        reach = Cr[:k] @ self.box.mid + np.abs(Cr[:k]) @ self.box.rad - dr[:k]
+        a = Cr[int(np.where(keep, reach, np.inf).argmin())]
+        up, down = a > 1e-9, a < -1e-9
+        v = np.where(up, hi, np.where(down, lo, np.minimum(np.maximum(u_ref, lo), hi)))
+        rows = np.flatnonzero((Cr[:k] @ v < dr[:k]) & keep)
+        return np.concatenate([rows, k + np.flatnonzero(down), k + m + np.flatnonzero(up)])
 
     def _fallback_clarabel(self, u_ref, An, bn, Pm, general: bool) -> np.ndarray:
         """The fallback as a primal QP in (u, t), t = √ρ s, for when the dual path fails
