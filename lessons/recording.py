@@ -95,6 +95,14 @@ def parse_recording(text: str, source: str = "<text>") -> Recording:
     return Recording(t=t, p=p, source=source)
 
 
+_ECHO = 40  # characters of the user's own text quoted back in a message
+
+
+def _quoted(text: str) -> str:
+    """A piece of the file as quoted in a message: short, whatever the file holds."""
+    return repr(text) if len(text) <= _ECHO else repr(text[:_ECHO - 1]) + "…"
+
+
 def _is_skipped(line: str) -> bool:
     stripped = line.strip()
     return not stripped or stripped.startswith("#")
@@ -113,9 +121,10 @@ def _column_indices(header: str, line_no: int, source: str) -> list[int]:
     names = [name.strip().lower() for name in header.split(",")]
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
+        found = ", ".join(_quoted(n) for n in names[:8]) + (", …" if len(names) > 8 else "")
         raise RecordingError(
             f"{source}, line {line_no}: header lacks required column(s) {', '.join(missing)} "
-            f"(found: {', '.join(repr(n) for n in names)}); the first line that is not a comment "
+            f"(found: {found}); the first line that is not a comment "
             "must be a header with at least t,x,y,z"
         )
     doubled = [c for c in REQUIRED_COLUMNS if names.count(c) > 1]
@@ -161,10 +170,10 @@ def _number(field: str, line_no: int, column: str, source: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise RecordingError(f"{where}: {text!r} is not a number") from None
+        raise RecordingError(f"{where}: {_quoted(text)} is not a number") from None
     if not math.isfinite(value):
         raise RecordingError(
-            f"{where}: non-finite value {text!r}; write a dropout as a missing row"
+            f"{where}: non-finite value {_quoted(text)}; write a dropout as a missing row"
         )
     if column != "t" and abs(value) > MAX_ABS_COORD_M:
         raise RecordingError(

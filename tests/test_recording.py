@@ -255,3 +255,13 @@ def test_missing_file_directory_and_binary(tmp_path: Path) -> None:
     binary.write_bytes(b"t,x,y,z\n\xff\xd8\xff\xe0")
     with pytest.raises(RecordingError, match=r"photo.csv: not a UTF-8 text file.*offset 8"):
         load_recording(binary)
+
+
+def test_messages_quote_a_huge_header_or_cell_briefly():
+    """A file is the user's own, but a 3 MB header line must not come back as a 3 MB message."""
+    with pytest.raises(RecordingError) as err:
+        parse_recording("a" * 3_000_000 + "\n", source="big.csv")
+    assert len(str(err.value)) < 400 and "big.csv, line 1" in str(err.value)
+    with pytest.raises(RecordingError) as err:
+        parse_recording("t,x,y,z\n0," + "9" * 10 + "x" * 100_000 + ",0,0\n", source="cell.csv")
+    assert len(str(err.value)) < 300 and "not a number" in str(err.value)
