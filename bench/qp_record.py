@@ -132,6 +132,25 @@ def simple_shortcut_settles(qs: QPSet, i: int, tol: float = 1e-9) -> bool:
     return bool((A @ u1 - b >= -scale).all())
 
 
+def polish_active(P: np.ndarray, r: np.ndarray, C: np.ndarray, d: np.ndarray,
+                  act: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """An active-set QP answer made exact: min ½(u - r)ᵀP(u - r) s.t. C u >= d with the rows
+    ``act`` held as equalities, solved as one KKT system, kept when certified (multipliers
+    >= 0, every constraint met), else the solver's own answer ``x``. Shared by the bench's
+    reference and the tests' oracle."""
+    m = len(r)
+    Ca = C[act]
+    K = np.block([[P, -Ca.T], [Ca, np.zeros((len(act), len(act)))]])
+    try:
+        sol = np.linalg.solve(K, np.concatenate([P @ r, d[act]]))
+    except np.linalg.LinAlgError:
+        return x
+    u, lam = sol[:m], sol[m:]
+    if (lam >= -1e-9).all() and (C @ u - d >= -1e-9 * (1 + np.abs(d))).all():
+        return u
+    return x
+
+
 def save(sets: list[QPSet], path: Path) -> None:
     arrays = {}
     for j, qs in enumerate(sets):

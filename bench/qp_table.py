@@ -27,7 +27,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from qp_record import QPSet, load, record_all, simple_shortcut_settles  # noqa: E402
+from qp_record import (  # noqa: E402
+    QPSet,
+    load,
+    polish_active,
+    record_all,
+    simple_shortcut_settles,
+)
 
 from lessons.core.safety_filter import INFEASIBLE, INVALID  # noqa: E402
 
@@ -158,16 +164,7 @@ def exact_reference(qs: QPSet, i: int, qp: Quadprog):
     C = np.vstack([A, np.eye(m), -np.eye(m)])
     d = np.concatenate([b, lo, -hi])
     if len(act):
-        Ca = C[act]
-        K = np.block([[P, -Ca.T], [Ca, np.zeros((len(act), len(act)))]])
-        try:
-            sol = np.linalg.solve(K, np.concatenate([P @ u_ref, d[act]]))
-        except np.linalg.LinAlgError:
-            return x
-        u, lam = sol[:m], sol[m:]
-        if (lam >= -1e-9).all() and (C @ u - d >= -1e-9 * (1 + np.abs(d))).all():
-            return u
-        return x
+        return polish_active(P, u_ref, C, d, act, x)
     return u_ref.copy() if (C @ u_ref - d >= -1e-9 * (1 + np.abs(d))).all() else x
 
 

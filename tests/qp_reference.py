@@ -11,6 +11,8 @@ import itertools
 
 import numpy as np
 
+from bench.qp_record import polish_active
+
 
 def solve_qp_enumerate(H: np.ndarray, r: np.ndarray, C: np.ndarray, d: np.ndarray,
                        tol: float = 1e-9) -> np.ndarray | None:
@@ -53,17 +55,7 @@ def solve_qp_oracle(H: np.ndarray, r: np.ndarray, C: np.ndarray, d: np.ndarray):
     act = iact[iact > 0] - 1
     if len(act) == 0:
         return x
-    m = len(r)
-    Ca = C[act]
-    K = np.block([[H, -Ca.T], [Ca, np.zeros((len(act), len(act)))]])
-    try:
-        sol = np.linalg.solve(K, np.concatenate([H @ r, d[act]]))
-    except np.linalg.LinAlgError:
-        return x
-    u, lam = sol[:m], sol[m:]
-    if (lam >= -1e-9).all() and (C @ u - d >= -1e-9 * (1 + np.abs(d))).all():
-        return u
-    return x
+    return polish_active(H, r, C, d, act, x)
 
 
 def feasibility_margin(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:

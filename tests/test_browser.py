@@ -55,15 +55,17 @@ def browser():
 
 @pytest.fixture
 def open_app(browser):
-    """``open_app(lesson_id)``: a fresh server on a free port opened at that lesson (None: the
-    first) and one page connected to it; returns (page, session)."""
+    """``open_app(lesson_id, query=..., width=..., height=...)``: a fresh server on a free port
+    opened at that lesson (None: the first) and one page connected to it at ``/?query``;
+    returns (page, session)."""
     made: list[tuple[object, object]] = []
 
-    def open_(lesson_id: str | None = None, **server_options):
+    def open_(lesson_id: str | None = None, *, query: str = "", width: int = 1600,
+              height: int = 1000, **server_options):
         server = build_server(port=0, lesson_id=lesson_id, **server_options)
-        page = browser.new_page(viewport={"width": 1600, "height": 1000})
+        page = browser.new_page(viewport={"width": width, "height": height})
         made.append((page, server))
-        page.goto(f"http://127.0.0.1:{server.get_port()}")
+        page.goto(f"http://127.0.0.1:{server.get_port()}/" + (f"?{query}" if query else ""))
         page.wait_for_selector("canvas", timeout=20_000)
         return page, sessions_of(server).wait_for_one(timeout=20)
 

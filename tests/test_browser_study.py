@@ -12,31 +12,18 @@ import time
 import pytest
 
 import lessons
-from app.ui.server import build_server, sessions_of, stop_server
 from lessons.study import GUIDES
-from tests.test_browser import _save, _uuid, _wait, browser  # noqa: F401 - the fixture
+from tests.test_browser import _save, _uuid, _wait, browser, open_app  # noqa: F401 - fixtures
 
-assert browser
+assert browser and open_app
 pytestmark = pytest.mark.browser
 
 
 @pytest.fixture
-def open_at(browser):
+def open_at(open_app):
     """``open_at(query, width, height)``: a fresh server and one page at ``/?query``."""
-    made: list[tuple[object, object]] = []
-
-    def open_(query: str = "", width: int = 1600, height: int = 1000):
-        server = build_server(port=0)
-        page = browser.new_page(viewport={"width": width, "height": height})
-        made.append((page, server))
-        page.goto(f"http://127.0.0.1:{server.get_port()}/" + (f"?{query}" if query else ""))
-        page.wait_for_selector("canvas", timeout=20_000)
-        return page, sessions_of(server).wait_for_one(timeout=20)
-
-    yield open_
-    for page, server in made:
-        page.close()
-        stop_server(server)
+    return lambda query="", width=1600, height=1000: open_app(query=query, width=width,
+                                                              height=height)
 
 
 def _href(page) -> str:
