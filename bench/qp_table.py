@@ -6,7 +6,8 @@ Every QP a lesson run posed (``qp_record.RUNS``, recorded afresh unless ``--from
 saved set) is replayed in order through: the filter (exact shortcuts, then clarabel), its
 clarabel path alone (``use_shortcut=False``), and as references quadprog, daqp and OSQP
 (warm-started, eps 1e-8). Each solver gets the lesson's arguments (u_ref, A, b, H, box), and
-its time includes building its own input layout from them. Each solver replays the whole
+its time includes building its own input layout from them (for the filter: ``set_box``, then
+``solve``). Each solver replays the whole
 sequence three times (fresh state each time, solvers taking turns); a QP's time is its fastest
 pass. Errors are max |u - u*|∞ against the exact optimum (quadprog's active set, solved as a
 KKT system and checked). "hard" columns are over the steps that the filter's original shortcut
@@ -176,8 +177,8 @@ def _filter_pass(qs: QPSet, use_shortcut: bool):
     for i in range(len(qs)):
         u_ref, A, b, H, lo, hi = qs.qp(i)
         f = filters[int(qs.stream[i])]
-        f.set_box(lo, hi)
         t0 = time.perf_counter()
+        f.set_box(lo, hi)  # timed: the references' times include writing the box too
         res = f.solve(u_ref, A, b, H=H, use_shortcut=use_shortcut)
         t = time.perf_counter() - t0
         out.append((res.u, res.status in BAD, t * 1e6, res.status))

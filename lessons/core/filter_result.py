@@ -22,7 +22,7 @@ SLACK_WEIGHT = 1e6  # ρ of the infeasible fallback's slack penalty
 ROUNDOFF_VIOLATION = 1e-7  # a fallback answer violating rows by less than this is solved
 
 
-@dataclass
+@dataclass(slots=True)
 class FilterResult:
     """What one filter step decided, and what it cost.
 

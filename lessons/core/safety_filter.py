@@ -83,7 +83,7 @@ import time
 
 import clarabel
 import numpy as np
-from scipy.linalg.lapack import dposv, dpotrf, dpotrs
+from scipy.linalg.lapack import dposv
 
 from .barriers import stack
 from .clarabel_qp import DUAL_INFEASIBLE, OK, PRIMAL_INFEASIBLE, ClarabelQP, shared_dual_qp
@@ -113,30 +113,48 @@ _STAGE2_ROUNDS = 4  # active-set guesses (the warm one, then corrections) before
 _FALLBACK_ROUNDS = 8  # the same for the infeasible fallback, whose active sets are larger
 
 
+def _slack_roundoff(C, X_S, neg, S, reg) -> np.ndarray:
+    """The fallback's multipliers are ρ times a slack, so u = u_ref + P⁻¹C_Sᵀλ is a sum of
+    terms far larger than itself: each constraint's round-off there (1e-13 of the terms), and
+    on S that of the cancelling ρ⁻¹λ (as ``kkt.polish`` allows)."""
+    big = np.dot(np.abs(X_S), np.abs(neg))
+    extra = 1e-13 * np.dot(np.abs(C), big)
+    extra[S] += 1e-9 * np.abs(reg.take(S) * neg)
+    return extra
+
+
+def _floats(x, shape: tuple[int, ...]) -> np.ndarray:
+    """x as a float array of this shape; a lesson's own arrays pass through unchanged."""
+    if type(x) is np.ndarray and x.dtype == _F64 and x.shape == shape:
+        return x
+    return np.asarray(x, float).reshape(shape)
+
+
+_F64 = np.dtype(float)
+
+
+def _rows_hold(margin: list[float], b: np.ndarray) -> bool:
+    """Every row holds to FEAS_TOL at a point where some row is below zero: the most negative
+    one decides first (on a hard step it fails there, before any other tolerance)."""
+    worst = min(margin, default=0.0)
+    if worst >= 0.0:
+        return True
+    if worst < -FEAS_TOL * (1.0 + abs(float(b[margin.index(worst)]))):
+        return False
+    return holds(np.array(margin), b)
+
+
 def _total(a: np.ndarray) -> float:
     """The sum of a 1-D array, for the one finiteness check of a step: as plain floats for the
     few numbers a step usually has (numpy's sum costs more than the adding)."""
     return sum(a.tolist()) if a.size <= 16 else float(a.sum())
 
 
-def _spd_solve(G: np.ndarray, c: np.ndarray) -> np.ndarray | None:
-    """G λ = c for the Gram matrix of the held constraints (SPD unless they are dependent):
-    one LAPACK Cholesky solve, None when G is not numerically positive definite."""
-    _, lam, info = dposv(G, c)
-    return lam if info == 0 and math.isfinite(_total(lam)) else None
-
-
-def _equalities_hold(g_S: list[float], c: list[float]) -> bool:
-    """C_S u = d_S to round-off: the residual of G λ = c (g_S = C_S u - d_S = G λ - c), in
-    plain floats (numpy's abs and max cost more than the few numbers)."""
-    return max(map(abs, g_S)) <= 1e-9 * (1.0 + max(map(abs, c)))
-
-
 _EYES: dict[int, np.ndarray] = {}
 
 
 def _eye(m: int) -> np.ndarray:
-    """The m×m identity, built once (dpotrs does not write into its right-hand side)."""
+    """The m×m identity, built once (dposv does not write into its right-hand side)."""
     eye = _EYES.get(m)
     if eye is None:
         eye = _EYES[m] = np.eye(m)
@@ -145,14 +163,16 @@ def _eye(m: int) -> np.ndarray:
 
 
 def _spd_inverse(P: np.ndarray) -> np.ndarray:
-    """P⁻¹ of an SPD P from its Cholesky factor, LAPACK called directly (about a quarter of
+    """P⁻¹ of an SPD P by one LAPACK Cholesky solve against the identity (about a fifth of
     ``np.linalg.inv``'s cost for m = 6); numpy's LU when P is not numerically SPD."""
-    c, info = dpotrf(P)
-    if info == 0:
-        inv, info = dpotrs(c, _eye(len(P)))
-        if info == 0:
-            return inv
-    return np.linalg.inv(P)
+    _, inv, info = dposv(P, _eye(len(P)))
+    return inv if info == 0 else np.linalg.inv(_symmetric(P))
+
+
+def _symmetric(P: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose upper triangle is P's: what LAPACK's Cholesky reads of H,
+    for the few stages that multiply by it."""
+    return np.triu(P) + np.triu(P, 1).T
 
 
 class SafetyFilter:
@@ -165,7 +185,6 @@ class SafetyFilter:
         self._C[k:k + m] = np.eye(m)
         self._C[k + m:] = -np.eye(m)
         self._d = np.zeros(n_con)  # [b; lo; -hi]
-        self._live = np.ones(n_con, bool)
         self._all_idx = np.arange(n_con)
         self.set_box(u_min, u_max)
         self.W = np.ones(m) if weights is None else np.asarray(weights, float).copy()
@@ -174,21 +193,23 @@ class SafetyFilter:
         self._P_diag = np.diag(self.W)
         self._Winv_col = (1.0 / self.W)[:, None]
         self._Pinv: np.ndarray | None = None  # per solve, general H only
-        self._warm = np.zeros(0, int)  # constraints active at the last stage-2/clarabel answer
+        self._warm: list[int] = []  # constraints active at the last stage-2/clarabel answer
         self._hint: np.ndarray | None = None
-        self._active = np.zeros(0, int)  # the set the last certified _certify held
+        self._active: list[int] = []  # the set the last certified _certify held
+        self._at: np.ndarray | None = None  # and C u - d there, when u needed no clip
         self._rows_checked = False  # this step's single-row infeasibility proof has run
+        self._reach: np.ndarray | None = None
         self._warm_first = False  # the last hard step needed stage 2 or clarabel
         self._was_infeasible = self._prev_infeasible = False
-        self._fb_warm = np.zeros(0, int)  # constraints active at the last fallback answer
+        self._fb_warm: list[int] = []  # constraints active at the last fallback answer
         self._Cr = self._C.copy()  # the fallback's layout: unit-normal rows, then the box
         self._dr = np.zeros(n_con)
-        self._reg = np.zeros(n_con)
+        self._reg = np.zeros(n_con)  # the fallback's ρ⁻¹ on the row multipliers
         self._reg[:k] = 1.0 / SLACK_WEIGHT
+        self._reg_diag = np.diag(self._reg)
         self._primals: dict[tuple[int, bool], ClarabelQP] = {}
         self._relaxed: dict[tuple[int, bool], ClarabelQP] = {}
         self._iters = 0
-        self._gap = self._d
         self._cone_qps: dict[int, ConeQP] = {}
         # A step without rows (a cone alone) shares these empty arrays: nothing to write into.
         self._no_rows = (np.zeros((0, m)), np.zeros(0))
@@ -219,37 +240,48 @@ class SafetyFilter:
               use_shortcut: bool = True, cone=None) -> FilterResult:
         """Filter u_ref through rows A u >= b and the box. H (m×m, SPD) overrides W.
         ``use_shortcut=False`` sends every problem to clarabel (benchmarks, cross-checks).
+        Only H's upper triangle is read (as LAPACK's Cholesky reads it), so an H that is
+        symmetric to round-off is taken as the symmetric matrix of its upper triangle.
         ``cone``: a ``QuadraticCone`` that u must also meet (``cone.py``; diagonal W only)."""
         t0 = time.perf_counter()
         if cone is not None:
             return self._solve_cone(u_ref, A, b, H, cone, use_shortcut, t0)
         m, k = self.m, self.k
-        u_ref = np.asarray(u_ref, float).reshape(m)
-        A = np.asarray(A, float).reshape(k, m)
-        b = np.asarray(b, float).reshape(k)
+        u_ref, A, b = _floats(u_ref, (m,)), _floats(A, (k, m)), _floats(b, (k,))
         general = H is not None
         C, d = self._C, self._d
         self._prev_infeasible, self._was_infeasible = self._was_infeasible, False
-        if use_shortcut:
-            u0 = u_ref if general else np.minimum(np.maximum(u_ref, self.lo), self.hi)
+        if use_shortcut and not general:
+            u0 = np.minimum(np.maximum(u_ref, self.lo), self.hi)
             margin = A @ u0 - b
             finite = math.isfinite(_total(margin) + _total(u_ref))
-        else:
+        else:  # the one layout from the start: C = [A; I; -I], d = [b; lo; -hi]
             C[:k] = A
             d[:k] = b
-            gap = C @ u_ref - d
-            finite = math.isfinite(float(gap.sum()))
-        # Any NaN/inf in u_ref, A or b reaches the sum (inf·0 is NaN): one check.
-        if not finite or (general and not math.isfinite(float(H.sum()))):
+            gap = np.dot(C, u_ref)  # the rows' margins at u_ref, then its distances to the box
+            gap -= d
+            gap_l = gap.tolist()
+            finite = math.isfinite(sum(gap_l) + (float(H.sum()) if general else 0.0))
+        # Any NaN/inf in u_ref, A, b (or H) reaches the sum (inf·0 is NaN): one check.
+        if not finite:
             u = np.clip(np.zeros(m), self.lo, self.hi)
             return FilterResult(u, INVALID, np.zeros(k), np.zeros(k), elapsed_us(t0))
         self._iters = 0
         self._Pinv = None  # P⁻¹, computed when first needed (general H only)
-        P = 0.5 * (H + H.T) if general else None
+        self._reach = None  # each row's best over the box, once _row_impossible has run
         if use_shortcut:
-            easy = not general or self.box.contains(u_ref)
-            if easy and holds(margin, b):
+            if general:  # u_ref itself is the box-only optimum, if it lies in the box
+                u0, margin = u_ref, gap[:k]
+                if min(gap_l) >= 0.0:
+                    return FilterResult(u0, SHORTCUT, margin, b, elapsed_us(t0))  # stage 0
+                easy = min(gap_l[k:]) >= -1e-12
+                if easy and _rows_hold(gap_l[:k], b):
+                    return FilterResult(u0, SHORTCUT, margin, b, elapsed_us(t0))  # stage 0
+            elif holds(margin, b):
                 return FilterResult(u0, SHORTCUT, margin, b, elapsed_us(t0))  # stage 0
+            easy = not general or easy
+        P = _floats(H, (m, m)) if general else None  # its upper triangle is what is read
+        if use_shortcut:
             if m == 1:  # the feasible set is an interval: its clip is the optimum
                 u = interval(u_ref, A, b, self.box)
                 if u is None:
@@ -271,20 +303,26 @@ class SafetyFilter:
                          else project_box(u_ref, u0, margin, A, b, self.box, self.W))  # stage 1
                 if found is not None:
                     return FilterResult(found[0], SHORTCUT, found[1], b, elapsed_us(t0))
-            # One layout from here on: C = [A; I; -I], d = [b; lo; -hi], gap = C u_ref - d.
-            C[:k] = A
-            d[:k] = b
-            gap = C @ u_ref - d
+            if not general:  # one layout from here on, as a general H has from the start
+                C[:k] = A
+                d[:k] = b
+                gap = C @ u_ref - d
         tol = FEAS_TOL * (1.0 + np.abs(d))
         self._hint = None
+        u = None
         if use_shortcut:
-            if self._warm.size:  # stage 2
-                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None), _STAGE2_ROUNDS)
-                if u is not None:
+            # The few-µs proof of infeasibility runs once per step: where the warm guess
+            # first fails (or right after stage 2), before any costlier stage. After an
+            # infeasible step it ran before stage 1.
+            self._rows_checked = self._prev_infeasible
+            if self._warm:  # stage 2
+                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None), _STAGE2_ROUNDS,
+                                  proof=lambda: self._proven_infeasible(A, b, tol))
+                if u is not None and u is not _INFEASIBLE:
                     self._warm, self._warm_first = self._active, True
-                    return FilterResult(u, SHORTCUT, A @ u - b, b, elapsed_us(t0))
-            if not self._prev_infeasible and self._row_impossible(A, b, tol):
-                # the few-µs proof of infeasibility, before the costlier stages
+                    margin = self._at[:k] if self._at is not None else A @ u - b
+                    return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
+            if u is _INFEASIBLE or self._proven_infeasible(A, b, tol):
                 u, status = self._fallback(u_ref, A, b, P)
                 return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
             if easy and self._warm_first:
@@ -344,6 +382,18 @@ class SafetyFilter:
             return lambda M: M / self.W if M.ndim == 1 else M * self._Winv_col
         return lambda M: self._hinv(M, P)
 
+    def _hinv_rows(self, C_S: np.ndarray, P: np.ndarray | None) -> np.ndarray:
+        """P⁻¹ C_Sᵀ: by W⁻¹, by P⁻¹ if a stage has formed it, else by one Cholesky solve
+        (cheaper than forming P⁻¹ when no other stage needs it)."""
+        if P is None:
+            return C_S.T * self._Winv_col
+        if self._Pinv is None:
+            _, X, info = dposv(P, C_S.T)
+            if info == 0:
+                return X
+            self._Pinv = _spd_inverse(P)
+        return np.dot(self._Pinv, C_S.T)
+
     def _hinv(self, M: np.ndarray, P: np.ndarray | None) -> np.ndarray:
         """P⁻¹ M for the step's P (W when P is None)."""
         if P is None:
@@ -352,50 +402,125 @@ class SafetyFilter:
             self._Pinv = _spd_inverse(P)
         return self._Pinv @ M
 
-    def _certify(self, S, u_ref, P, lay, rounds: int = 1):
+    def _certify(self, S, u_ref, P, lay, rounds: int = 1, proof=None):
         """The KKT point with the constraints S held with equality, if certified, else None.
-        ``lay`` = (C, d, tol, gap, reg): the constraint layout, its tolerances, C u_ref - d, and
-        the fallback's ρ⁻¹ on the row multipliers (None for the QP itself). With ``rounds`` > 1
+        ``lay`` = (C, d, tol, gap, None): the QP's constraint layout, its tolerances and
+        C u_ref - d (the fallback's guesses go to ``_certify_batch``). With ``rounds`` > 1
         a failed guess is corrected, as a primal-dual active-set step would: the most negative
         multiplier leaves S, else the most violated constraint joins it (each new guess is
         certified in full, so this only finds optima sooner, never different ones). When the
         point is computed but violates constraints, they are kept in ``self._hint`` for
-        clarabel; ``self._active`` is the set that certified."""
-        C, d, tol, gap, reg = lay
+        clarabel; ``self._active`` is the set that certified. ``proof``, if given, runs once
+        when the first guess fails; when it returns True (the step is infeasible) so does this,
+        with ``_INFEASIBLE``."""
+        C, d, tol, gap, _ = lay
         S = S.tolist() if isinstance(S, np.ndarray) else list(S)
         for _ in range(rounds):
             if not S:
                 return None
             C_S = C.take(S, 0)  # take: a third of fancy indexing's cost on these sizes
-            X = self._hinv(C_S.T, P) if self._Pinv is None else self._Pinv @ C_S.T
-            G = C_S @ X
+            X = self._hinv_rows(C_S, P)
+            G = np.dot(C_S, X)
             gap_S = gap.take(S)
-            if reg is not None:
-                G.flat[::len(S) + 1] += reg.take(S)
-            neg = _spd_solve(G, gap_S)  # -λ
-            if neg is None:
+            _, neg, info = dposv(G, gap_S)  # -λ, by Cholesky (G is SPD unless S is dependent)
+            if info:
                 return None
             vals = neg.tolist()  # -λ: λ >= 0 up to round-off, in plain floats
-            if max(vals) > DUAL_TOL * (1.0 + max(map(abs, vals))):
-                S.pop(int(neg.argmax()))
+            top = max(vals)
+            if not math.isfinite(top + sum(vals)):
+                return None
+            if top > DUAL_TOL * (1.0 + max(map(abs, vals))):
+                if proof is not None and proof():
+                    return _INFEASIBLE
+                proof = None
+                S.pop(vals.index(top))
                 continue
-            u = u_ref - X @ neg
-            g = C @ u - d
-            if reg is not None:
-                g[S] -= reg.take(S) * neg
-            if not _equalities_hold(g.take(S).tolist(), gap_S.tolist()):
+            u, g, short = self._kkt_point(S, u_ref - np.dot(X, neg), neg, gap_S, lay, True)
+            if u is not None:
+                return u
+            if g is None:
                 return None  # G nearly singular: λ does not solve its system
-            if min((g + tol).tolist()) >= 0.0:
-                self._active = np.array(S)
-                return np.minimum(np.maximum(u, self.lo), self.hi)
-            bad = g < -tol
+            bad = short < 0.0
+            if proof is not None and proof():
+                return _INFEASIBLE
+            proof = None
             self._hint = bad if self._hint is None else self._hint | bad
-            worst = g / (1.0 + np.abs(d))
+            worst = g / tol
             worst[S] = np.inf  # held ones stay (round-off could rank one first)
             j = int(worst.argmin())
             if not bad[j]:
                 return None
             S.append(j)
+        return None
+
+    def _kkt_point(self, S, u, neg, gap_S, lay, dual_ok: bool, extra=None):
+        """The certificate of the point u = u_ref + P⁻¹C_Sᵀλ (``neg`` = -λ): C_S u = d_S to
+        round-off (else the solve was not accurate: returns (None, None, None)) and, when the
+        multipliers are nonnegative (``dual_ok``), every constraint met. ``extra``: a per
+        constraint allowance for round-off beyond the tolerances (the fallback's). Returns
+        (the answer, clipped only if it needs it; else None, C u - d, C u - d + tol)."""
+        C, d, tol, _, reg = lay
+        g = np.dot(C, u)
+        g -= d
+        if reg is not None:
+            g[S] -= reg.take(S) * neg
+        g_l = g.tolist()
+        eq = 1e-9 * (1.0 + max(map(abs, gap_S.tolist())))
+        if extra is None:
+            off = max(map(abs, map(g_l.__getitem__, S)))
+        else:
+            e_l = extra.tolist()
+            off = max(abs(g_l[i]) - e_l[i] for i in S)
+        if off > eq:
+            return None, None, None
+        short = g + tol if extra is None else g + tol + extra
+        if dual_ok and min(short.tolist()) >= 0.0:
+            self._active = S
+            if min(g_l[self.k:]) >= 0.0:  # inside the box already: C u - d is the answer's
+                self._at = g
+                return u, g, short
+            self._at = None
+            return np.minimum(np.maximum(u, self.lo), self.hi), g, short
+        return None, g, short
+
+    def _certify_batch(self, S, u_ref, P, lay, rounds: int):
+        """``_certify`` for guesses that need several corrections (the fallback's): the Gram
+        matrix of every constraint is formed once, each round solves on S and reads every
+        constraint's margin from it, and S is corrected all at once (negative multipliers
+        leave, violated constraints join: a primal-dual active-set iteration). Only the
+        final candidate is formed in u and certified in full (``_kkt_point``). Every
+        constraint's margin at u(λ) plus its tolerance is gap + tol - G_S(-λ); on S it is zero
+        by construction (ρ⁻¹λ included), so only the others are read."""
+        C, d, tol, gap, reg = lay
+        XT = self._hinv_rows(C, P)  # P⁻¹Cᵀ, m × n
+        G = np.dot(C, XT)
+        if reg is not None:
+            G += self._reg_diag
+        loose = gap + tol
+        S = list(S)
+        seen = set()
+        for _ in range(rounds):
+            key = frozenset(S)
+            if not S or key in seen:
+                return None  # cycling: let the working-set path decide
+            seen.add(key)
+            G_S = G.take(S, 1)
+            _, neg, info = dposv(G_S.take(S, 0), gap.take(S))  # -λ
+            if info:
+                return None
+            vals = neg.tolist()
+            if not math.isfinite(sum(vals)):
+                return None
+            thr = DUAL_TOL * (1.0 + max(map(abs, vals)))
+            held = [i for i, v in zip(S, vals, strict=True) if v <= thr]
+            bad = [j for j, x in enumerate((loose - np.dot(G_S, neg)).tolist())
+                   if x < 0.0 and j not in key]
+            if len(held) == len(S) and not bad:  # certified in full, from u itself
+                X_S = XT.take(S, 1)
+                u = u_ref - np.dot(X_S, neg)
+                extra = None if reg is None else _slack_roundoff(C, X_S, neg, S, reg)
+                return self._kkt_point(S, u, neg, gap.take(S), lay, True, extra)[0]
+            S = held + bad or [j for j, x in enumerate(loose.tolist()) if x < 0.0]
         return None
 
     def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
@@ -408,7 +533,7 @@ class SafetyFilter:
         if found is _INFEASIBLE:
             return self._fallback(u_ref, A, b, P)
         if found is not None:
-            self._warm = found[1]
+            self._warm = found[1].tolist()
             return found[0], SOLVED
         return self._rescue(u_ref, A, b, P, tol)
 
@@ -422,7 +547,7 @@ class SafetyFilter:
         if self._hint is not None:  # what the warm active set's answer violated
             want |= self._hint
             self._hint = None
-        if warm.size:
+        if len(warm):
             want[warm] = True
         W = want.nonzero()[0]
         if W.size == 0:  # u_ref meets everything (only when asked to skip the shortcuts):
@@ -471,10 +596,20 @@ class SafetyFilter:
             W = W_new
         return None
 
+    def _proven_infeasible(self, A, b, tol) -> bool:
+        """``_row_impossible``, at most once per step (``_rows_checked``)."""
+        if self._rows_checked:
+            return False
+        self._rows_checked = True
+        return self._row_impossible(A, b, tol)
+
     def _row_impossible(self, A, b, tol) -> bool:
-        """Some row that no input in the box meets: the step is infeasible, no QP needed."""
+        """Some row that no input in the box meets: the step is infeasible, no QP needed.
+        Each row's best over the box is kept for the fallback's first guess."""
         t = FEAS_TOL * (1.0 + np.abs(b)) if tol is None else tol[:self.k]
-        return bool((A @ self.box.mid + np.abs(A) @ self.box.rad - b < -t).any())
+        reach = np.dot(A, self.box.mid) + np.dot(np.abs(A), self.box.rad) - b
+        self._reach = reach
+        return bool((reach < -t).any())
 
     def _rescue(self, u_ref, A, b, P, tol) -> tuple[np.ndarray, str]:
         """clarabel on the full primal (every row that can bind, and the box) at tight
@@ -491,8 +626,8 @@ class SafetyFilter:
             qp = self._primals[key] = ClarabelQP(
                 np.ones((self.m, self.m), bool), np.ones((L.size, self.m), bool),
                 [clarabel.NonnegativeConeT(L.size)], tol=1e-10, P0=self._P_diag)
-        Pm = self._P_diag if P is None else P
-        sol = qp.solve(P=P, q=-Pm @ u_ref, A=-C[L], b=-d[L])
+        Pm = self._P_diag if P is None else _symmetric(P)
+        sol = qp.solve(P=None if P is None else Pm, q=-Pm @ u_ref, A=-C[L], b=-d[L])
         self._iters += sol.iterations
         if sol.status in PRIMAL_INFEASIBLE:
             return self._fallback(u_ref, A, b, P)
@@ -509,43 +644,60 @@ class SafetyFilter:
         u, used, _ = polish(list(range(S.size)), z[act], G, G.tolist(), gap[S].tolist(),
                                   X, u_ref, (C, d, tol, gap, None), S)
         if u is not None:
-            self._warm = S[used]
+            self._warm = S[used].tolist()
             return u.clip(self.lo, self.hi), SOLVED
         return np.minimum(np.maximum(x, self.lo), self.hi), UNCERTIFIED
 
     def _fallback(self, u_ref, A, b, P) -> tuple[np.ndarray, str]:
         """Rows relaxed by slacks measured in input units (each row scaled to a unit normal),
-        so the penalty means the same for every row however small its gradient. With s = λ/ρ
-        eliminated, this is the QP's own dual plus ρ⁻¹ on the row multipliers, solved by the
-        same working-set path and certificate (rows with no gradient become 0 >= -1)."""
+        so the penalty means the same for every row however small its gradient, and so do
+        the certificate's tolerances. With s = λ/ρ eliminated, this is the QP's own dual plus
+        ρ⁻¹ on the row multipliers, solved by the same certificate: from guessed active sets,
+        then the working-set path (rows with no gradient become 0 >= -1)."""
         k = self.k
-        norms = np.sqrt(np.einsum("ij,ij->i", A, A))
-        keep = norms > 1e-9
-        inv = np.divide(1.0, norms, out=np.zeros(k), where=keep)
-        Cr, dr = self._Cr, self._dr
-        Cr[:k] = A * inv[:, None]
-        dr[:k] = np.where(keep, b * inv, -1.0)
-        dr[k:] = self._d[k:]
-        tol = FEAS_TOL * (1.0 + np.abs(dr))
-        gap = Cr @ u_ref - dr
-        lay = (Cr, dr, tol, gap, self._reg)
+        C, d, reg = self._Cr, self._dr, self._reg
+        norms = np.sqrt((A * A).sum(1))
+        dead = norms <= 1e-9
+        some_dead = dead.any()
+        if some_dead:
+            norms[dead] = 1.0
+        inv = 1.0 / norms
+        np.multiply(A, inv[:, None], out=C[:k])
+        np.multiply(b, inv, out=d[:k])
+        d[k:] = self._d[k:]  # the box as set
+        if some_dead:  # no u changes these rows: out of the problem
+            C[:k][dead] = 0.0
+            d[:k][dead] = -1.0
+            inv[dead] = 0.0
+        tol = FEAS_TOL * (1.0 + np.abs(d))
+        gap = np.dot(C, u_ref)
+        gap -= d
+        lay = (C, d, tol, gap, reg)
         self._hint = None
+        if min((gap + tol).tolist()) >= 0.0:  # only rows no u can change were violated
+            self._fb_warm = []
+            u = np.minimum(np.maximum(u_ref, self.lo), self.hi)
+            return u, self._fallback_status(u, A, b)[0]
         u = None
-        guesses = [self._fb_warm, self._fallback_guess(u_ref, keep)]
-        if not self._prev_infeasible:  # an old active set: the fresh guess is the better bet
-            guesses.reverse()
-        for guess in guesses:
-            if u is None and guess.size:
-                u = self._certify(guess, u_ref, P, lay, _FALLBACK_ROUNDS)
+        fresh = lambda: self._fallback_guess(u_ref, A, b, inv)  # noqa: E731
+        # After an infeasible step its active set is the better bet; else a fresh guess.
+        for guess in ((lambda: self._fb_warm), fresh) if self._prev_infeasible else (fresh,):
+            S = guess()
+            if len(S):
+                u = self._certify_batch(S, u_ref, P, lay, _FALLBACK_ROUNDS)
+                if u is not None:
+                    break
         if u is not None:
             self._fb_warm = self._active
         else:
             found = self._working_set(u_ref, P, lay, self._fb_warm, A, b)
             if found is not None:
-                u, self._fb_warm = found
+                u, fb = found
+                self._fb_warm = fb.tolist()
             else:  # the primal, Newton-polished: from the clipped u_ref first, then clarabel's
-                An, bn = Cr[:k][keep], dr[:k][keep]
-                Pm = self._P_diag if P is None else P
+                keep = ~dead
+                An, bn = C[:k][keep], d[:k][keep]
+                Pm = self._P_diag if P is None else _symmetric(P)
                 u0 = u_ref.clip(self.lo, self.hi)
                 u = penalised_newton(np.flatnonzero(bn - An @ u0 > 0.0), u_ref < self.lo,
                                       u_ref > self.hi, Pm, u_ref, An, bn, self.lo, self.hi,
@@ -554,20 +706,30 @@ class SafetyFilter:
                     u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
         return u, self._fallback_status(u, A, b)[0]
 
-    def _fallback_guess(self, u_ref, keep) -> np.ndarray:
+    def _fallback_guess(self, u_ref, A, b, inv) -> list[int]:
         """A first active set for the fallback: at the box vertex where the row least met
-        over the box comes closest to holding, the box sides that vertex holds (where the row
-        has a gradient) and the rows it violates (they keep a slack, so a positive multiplier).
-        The fallback answer tends to sit there, and _certify's rounds correct the rest."""
+        over the box comes closest to holding (in input units), the box sides that vertex
+        holds (where the row has a gradient) and the rows it violates (they keep a slack, so
+        a positive multiplier). The fallback answer tends to sit there, and the corrections
+        find the rest. (Each row's best over the box comes from the infeasibility proof, when
+        it ran this step.)"""
         k, m = self.k, self.m
-        Cr, dr = self._Cr, self._dr
-        lo, hi = self.lo, self.hi
-        reach = Cr[:k] @ self.box.mid + np.abs(Cr[:k]) @ self.box.rad - dr[:k]
-        a = Cr[int(np.where(keep, reach, np.inf).argmin())]
-        up, down = a > 1e-9, a < -1e-9
-        v = np.where(up, hi, np.where(down, lo, np.minimum(np.maximum(u_ref, lo), hi)))
-        rows = np.flatnonzero((Cr[:k] @ v < dr[:k]) & keep)
-        return np.concatenate([rows, k + np.flatnonzero(down), k + m + np.flatnonzero(up)])
+        C, d = self._Cr[:k], self._dr[:k]  # unit-normal rows
+        reach = self._reach  # of the rows as given
+        if reach is None:
+            reach = np.dot(A, self.box.mid) + np.dot(np.abs(A), self.box.rad) - b
+        _, i = min(((r * iv, i) for i, (r, iv) in enumerate(zip(reach.tolist(), inv.tolist(),
+                                                                 strict=True)) if iv),
+                   default=(0.0, -1))
+        if i < 0:
+            return []  # no row has a gradient: the working-set path settles the box alone
+        a = C[i].tolist()
+        lo, hi = self.lo.tolist(), self.hi.tolist()
+        v = [h if aj > 1e-9 else (lo_j if aj < -1e-9 else min(max(r, lo_j), h))
+             for aj, lo_j, h, r in zip(a, lo, hi, u_ref.tolist(), strict=True)]
+        rows = [j for j, x in enumerate((np.dot(C, v) - d).tolist()) if x < 0.0]
+        return (rows + [k + j for j, aj in enumerate(a) if aj < -1e-9]
+                + [k + m + j for j, aj in enumerate(a) if aj > 1e-9])
 
     def _fallback_clarabel(self, u_ref, An, bn, Pm, general: bool) -> np.ndarray:
         """The fallback as a primal QP in (u, t), t = √ρ s, for when the dual path fails

@@ -9,6 +9,7 @@ stages share.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 
 import numpy as np
@@ -22,14 +23,15 @@ Hinv = Callable[[np.ndarray], np.ndarray]  # M -> H⁻¹ M for the step's weight
 class Box:
     """u_min <= u <= u_max, finite, with a 1e-12 tolerance and each input's mid and half range
     (so the range of a row a·u over the box is a·mid ± |a|·rad). Built every step by lessons
-    whose box moves (lesson 5), so kept to a few array operations."""
+    whose box moves (lesson 5), so the check is in plain floats and the derived vectors are
+    computed only when a stage asks for them."""
 
-    __slots__ = ("lo", "hi", "lo_tol", "hi_tol", "mid", "rad")
+    __slots__ = ("lo", "hi", "_tols", "_span")
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray) -> None:
         self.lo, self.hi = lo, hi
-        self.lo_tol, self.hi_tol = lo - 1e-12, hi + 1e-12
-        self.mid, self.rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        self._tols: tuple[np.ndarray, np.ndarray] | None = None
+        self._span: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def of(cls, u_min, u_max, m: int) -> Box:
@@ -39,12 +41,41 @@ class Box:
             lo = np.broadcast_to(lo, (m,)).copy()
         if hi.shape != (m,):
             hi = np.broadcast_to(hi, (m,)).copy()
-        if not (math.isfinite(float(lo.sum() + hi.sum())) and (lo <= hi).all()):
+        lo_l, hi_l = lo.tolist(), hi.tolist()
+        if not (all(map(math.isfinite, lo_l)) and all(map(math.isfinite, hi_l))
+                and all(map(operator.le, lo_l, hi_l))):
             raise ValueError("input box must be finite with u_min <= u_max")
         return cls(lo, hi)
 
+    @property
+    def lo_tol(self) -> np.ndarray:
+        return self._tolerances()[0]
+
+    @property
+    def hi_tol(self) -> np.ndarray:
+        return self._tolerances()[1]
+
+    @property
+    def mid(self) -> np.ndarray:
+        return self._mid_rad()[0]
+
+    @property
+    def rad(self) -> np.ndarray:
+        return self._mid_rad()[1]
+
+    def _tolerances(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._tols is None:
+            self._tols = (self.lo - 1e-12, self.hi + 1e-12)
+        return self._tols
+
+    def _mid_rad(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._span is None:
+            self._span = (0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo))
+        return self._span
+
     def contains(self, u: np.ndarray) -> bool:
-        return bool((u >= self.lo_tol).all() and (u <= self.hi_tol).all())
+        lo_tol, hi_tol = self._tolerances()
+        return bool((u >= lo_tol).all() and (u <= hi_tol).all())
 
 
 def interval(u_ref, A, b, box: Box) -> np.ndarray | None:
