@@ -7,12 +7,12 @@ saved set) is replayed in order through: the filter (exact shortcuts, then clara
 clarabel path alone (``use_shortcut=False``), and as references quadprog, daqp and OSQP
 (warm-started, eps 1e-8). Each solver gets the lesson's arguments (u_ref, A, b, H, box), and
 its time includes building its own input layout from them (for the filter: ``set_box``, then
-``solve``). Each solver replays the whole
-sequence three times (fresh state each time, solvers taking turns); a QP's time is its fastest
-pass. Errors are max |u - u*|∞ against the exact optimum (quadprog's active set, solved as a
-KKT system and checked). "hard" columns are over the steps that the filter's original shortcut
-(clip, then one projection) cannot settle, infeasible ones excluded; "infeas" is the median
-over infeasible steps, "found" how many of them the solver reported as infeasible. The
+``solve``). Each solver replays the whole sequence three times (fresh state each pass; the
+solvers take turns QP by QP); a QP's time is its fastest pass. Errors are max |u - u*|∞
+against the exact optimum (quadprog's active set, solved as a KKT system and checked). "hard"
+columns are over the steps that the filter's original shortcut (clip, then one projection)
+cannot settle, infeasible ones excluded; "infeas" is the median over infeasible steps, "found"
+how many of them the solver reported as infeasible. The
 references are bench extras: ``pip install -e '.[bench]'``.
 """
 
@@ -170,58 +170,64 @@ def exact_reference(qs: QPSet, i: int, qp: Quadprog):
 
 
 # -- replay -----------------------------------------------------------------------------------
-def _filter_pass(qs: QPSet, use_shortcut: bool):
-    """One pass over the recording through fresh filters: (u, infeasible, µs, status) per QP."""
-    filters = qs.filters()
-    out = []
-    for i in range(len(qs)):
-        u_ref, A, b, H, lo, hi = qs.qp(i)
-        f = filters[int(qs.stream[i])]
+class _FilterRun:
+    """The filter over the recording, one QP at a time, with fresh filters per pass."""
+
+    def __init__(self, qs: QPSet, use_shortcut: bool) -> None:
+        self.qs, self.use_shortcut = qs, use_shortcut
+        self.filters = qs.filters()
+
+    def __call__(self, i: int):
+        u_ref, A, b, H, lo, hi = self.qs.qp(i)
+        f = self.filters[int(self.qs.stream[i])]
         t0 = time.perf_counter()
         f.set_box(lo, hi)  # timed: the references' times include writing the box too
-        res = f.solve(u_ref, A, b, H=H, use_shortcut=use_shortcut)
+        res = f.solve(u_ref, A, b, H=H, use_shortcut=self.use_shortcut)
         t = time.perf_counter() - t0
-        out.append((res.u, res.status in BAD, t * 1e6, res.status))
-    return out
+        return res.u, res.status in BAD, t * 1e6, res.status
 
 
-def _ref_pass(qs: QPSet, cls):
-    solver = cls(qs)  # fresh, so that a warm-started solver starts each pass alike
-    out = []
-    for i in range(len(qs)):
-        args = qs.qp(i)
+class _RefRun:
+    """A reference solver over the recording (fresh per pass: a warm start begins alike)."""
+
+    def __init__(self, qs: QPSet, cls) -> None:
+        self.qs, self.solver = qs, cls(qs)
+
+    def __call__(self, i: int):
+        args = self.qs.qp(i)
         t0 = time.perf_counter()
-        x, infeasible = solver(*args)
+        x, infeasible = self.solver(*args)
         t = time.perf_counter() - t0
-        out.append((x, infeasible, t * 1e6, None))
-    return out
+        return x, infeasible, t * 1e6, None
 
 
 def measure(qs: QPSet, refs=("quadprog", "daqp", "OSQP"), passes: int = 3) -> dict:
-    """Per solver: times (µs, per QP the minimum over ``passes`` passes, solvers taking turns
-    pass by pass, so that noise and drift hit all alike), errors vs the exact optimum,
-    infeasibility flags."""
+    """Per solver: times (µs, per QP the minimum over ``passes`` passes), errors vs the exact
+    optimum, infeasibility flags. The solvers take turns QP by QP (each keeps its own state
+    along the sequence), so that the machine's noise and drift hit all of them alike."""
     n = len(qs)
     qp = Quadprog(qs)
     exact = [exact_reference(qs, i, qp) for i in range(n)]
     infeasible = np.array([e is None for e in exact])
     hard = (np.asarray(qs.meta["hard"], bool) if "hard" in qs.meta
             else np.array([not simple_shortcut_settles(qs, i) for i in range(n)]))
-    runs = {"filter": lambda: _filter_pass(qs, True),
-            "clarabel path": lambda: _filter_pass(qs, False)}
+    makers = {"filter": lambda: _FilterRun(qs, True),
+              "clarabel path": lambda: _FilterRun(qs, False)}
     classes = {"quadprog": Quadprog, "daqp": Daqp, "OSQP": Osqp}
     for name in refs:
         try:
             classes[name](qs)
         except ImportError:
             continue
-        runs[name] = (lambda c: lambda: _ref_pass(qs, c))(classes[name])
+        makers[name] = (lambda c: lambda: _RefRun(qs, c))(classes[name])
     out = {name: {"t": np.full(n, np.inf), "err": np.full(n, np.nan),
-                  "inf": np.zeros(n, bool), "status": [None] * n} for name in runs}
+                  "inf": np.zeros(n, bool), "status": [None] * n} for name in makers}
     for _ in range(passes):
-        for name, run in runs.items():
-            rec = out[name]
-            for i, (x, inf, t, status) in enumerate(run()):
+        runs = {name: make() for name, make in makers.items()}
+        for i in range(n):
+            for name, run in runs.items():
+                x, inf, t, status = run(i)
+                rec = out[name]
                 rec["t"][i] = min(rec["t"][i], t)
                 rec["inf"][i] = inf
                 rec["status"][i] = status

@@ -5,7 +5,8 @@
 Every run in ``qp_record.RUNS`` is recorded; the fixture keeps, per run, its hard cases (the
 steps the original shortcut cannot settle, infeasible ones included; at most ``--max-hard``,
 infeasible steps first) and an evenly spaced sample of the easy ones, in their original order.
-``meta_hard`` marks which kept QPs are hard. Rerun after a lesson changes what it asks.
+``meta_hard`` marks which kept QPs are hard. Rerun after a lesson changes what it asks;
+``--only-new`` keeps the sets the fixture has and records just the runs it lacks.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from qp_record import load, record_all, save, simple_shortcut_settles  # noqa: E402
+from qp_record import RUNS, load, record_all, save, simple_shortcut_settles  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,9 +42,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" / "lesson_qps.npz")
     ap.add_argument("--max-hard", type=int, default=300)
     ap.add_argument("--easy", type=int, default=60)
+    ap.add_argument("--only-new", action="store_true")
     args = ap.parse_args()
-    kept = []
-    for qs in record_all():
+    kept = load(args.out) if args.only_new and args.out.exists() else []
+    have = {qs.label for qs in kept}
+    runs = [(lid, ass) for lid, ass in RUNS if " ".join([lid, *ass]) not in have]
+    for qs in record_all(runs) if runs else []:
         n = len(qs)
         hard = np.array([not simple_shortcut_settles(qs, i) for i in range(n)])
         hard_idx = np.flatnonzero(hard)

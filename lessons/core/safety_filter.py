@@ -113,14 +113,13 @@ _STAGE2_ROUNDS = 4  # active-set guesses (the warm one, then corrections) before
 _FALLBACK_ROUNDS = 8  # the same for the infeasible fallback, whose active sets are larger
 
 
-def _slack_roundoff(C, X_S, neg, S, reg) -> np.ndarray:
-    """The fallback's multipliers are ρ times a slack, so u = u_ref + P⁻¹C_Sᵀλ is a sum of
-    terms far larger than itself: each constraint's round-off there (1e-13 of the terms), and
-    on S that of the cancelling ρ⁻¹λ (as ``kkt.polish`` allows)."""
-    big = np.dot(np.abs(X_S), np.abs(neg))
-    extra = 1e-13 * np.dot(np.abs(C), big)
-    extra[S] += 1e-9 * np.abs(reg.take(S) * neg)
-    return extra
+def _within(g: list[float], d: np.ndarray) -> bool:
+    """C u - d >= -FEAS_TOL (1 + |d|) for every constraint, in plain floats: the tolerance is
+    looked at only where a constraint is below zero (the active ones, at round-off)."""
+    if min(g) >= 0.0:
+        return True
+    d_l = d.tolist()
+    return all(x >= -FEAS_TOL * (1.0 + abs(d_l[i])) for i, x in enumerate(g) if x < 0.0)
 
 
 def _floats(x, shape: tuple[int, ...]) -> np.ndarray:
@@ -215,10 +214,10 @@ class SafetyFilter:
         self._no_rows = (np.zeros((0, m)), np.zeros(0))
 
     def set_box(self, u_min, u_max) -> None:
-        self.box = Box.of(u_min, u_max, self.m)
+        box = self.box = Box.of(u_min, u_max, self.m)
         k, m = self.k, self.m
-        self._d[k:k + m] = self.box.lo
-        self._d[k + m:] = -self.box.hi
+        self._d[k:k + m] = box.lo
+        np.negative(box.hi, out=self._d[k + m:])
 
     @property
     def lo(self) -> np.ndarray:
@@ -307,7 +306,7 @@ class SafetyFilter:
                 C[:k] = A
                 d[:k] = b
                 gap = C @ u_ref - d
-        tol = FEAS_TOL * (1.0 + np.abs(d))
+        tol = None  # FEAS_TOL (1 + |d|), once a stage after the warm guess needs it
         self._hint = None
         u = None
         if use_shortcut:
@@ -316,12 +315,19 @@ class SafetyFilter:
             # infeasible step it ran before stage 1.
             self._rows_checked = self._prev_infeasible
             if self._warm:  # stage 2
-                u = self._certify(self._warm, u_ref, P, (C, d, tol, gap, None), _STAGE2_ROUNDS,
+                lay = (C, d, tol, gap, None)
+                u = self._certify(self._warm, u_ref, P, lay, _STAGE2_ROUNDS,
                                   proof=lambda: self._proven_infeasible(A, b, tol))
+                if u is None:  # corrected all at once, from the warm set again
+                    tol = FEAS_TOL * (1.0 + np.abs(d))
+                    lay = (C, d, tol, gap, None)
+                    u = self._certify_batch(self._warm, u_ref, P, lay, _FALLBACK_ROUNDS)
                 if u is not None and u is not _INFEASIBLE:
                     self._warm, self._warm_first = self._active, True
                     margin = self._at[:k] if self._at is not None else A @ u - b
                     return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
+            if tol is None:
+                tol = FEAS_TOL * (1.0 + np.abs(d))
             if u is _INFEASIBLE or self._proven_infeasible(A, b, tol):
                 u, status = self._fallback(u_ref, A, b, P)
                 return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
@@ -338,6 +344,8 @@ class SafetyFilter:
                     self._warm_first = False
                     return FilterResult(found[0], SHORTCUT, found[1], b, elapsed_us(t0))
             self._warm_first = True
+        if tol is None:
+            tol = FEAS_TOL * (1.0 + np.abs(d))
         u, status = self._solve_qp(u_ref, A, b, P, tol, gap, use_shortcut)
         return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
 
@@ -371,7 +379,8 @@ class SafetyFilter:
         """(status, margin, b) for a fallback answer."""
         margin = A @ u - b
         # A violation at round-off level is not an infeasible problem: call it solved.
-        if (margin >= -ROUNDOFF_VIOLATION * (1.0 + np.abs(b))).all():
+        if all(x >= -ROUNDOFF_VIOLATION * (1.0 + abs(bi))
+               for x, bi in zip(margin.tolist(), b.tolist(), strict=True)):
             return SOLVED, margin, b
         self._was_infeasible = True
         return INFEASIBLE, margin, b
@@ -435,12 +444,14 @@ class SafetyFilter:
                 proof = None
                 S.pop(vals.index(top))
                 continue
-            u, g, short = self._kkt_point(S, u_ref - np.dot(X, neg), neg, gap_S, lay, True)
+            u, g = self._kkt_point(S, u_ref - np.dot(X, neg), neg, gap_S, lay, True)
             if u is not None:
                 return u
             if g is None:
                 return None  # G nearly singular: λ does not solve its system
-            bad = short < 0.0
+            if tol is None:
+                tol = FEAS_TOL * (1.0 + np.abs(d))
+            bad = g + tol < 0.0
             if proof is not None and proof():
                 return _INFEASIBLE
             proof = None
@@ -456,9 +467,10 @@ class SafetyFilter:
     def _kkt_point(self, S, u, neg, gap_S, lay, dual_ok: bool, extra=None):
         """The certificate of the point u = u_ref + P⁻¹C_Sᵀλ (``neg`` = -λ): C_S u = d_S to
         round-off (else the solve was not accurate: returns (None, None, None)) and, when the
-        multipliers are nonnegative (``dual_ok``), every constraint met. ``extra``: a per
-        constraint allowance for round-off beyond the tolerances (the fallback's). Returns
-        (the answer, clipped only if it needs it; else None, C u - d, C u - d + tol)."""
+        multipliers are nonnegative (``dual_ok``), every constraint met. ``extra``: each
+        constraint's round-off allowance beyond the tolerances (the fallback's). Returns
+        (the answer, clipped only if it needs it, or None; and C u - d). The QP's own
+        tolerances (``tol`` None in ``lay``) are checked in plain floats, only where C u < d."""
         C, d, tol, _, reg = lay
         g = np.dot(C, u)
         g -= d
@@ -472,16 +484,40 @@ class SafetyFilter:
             e_l = extra.tolist()
             off = max(abs(g_l[i]) - e_l[i] for i in S)
         if off > eq:
-            return None, None, None
-        short = g + tol if extra is None else g + tol + extra
-        if dual_ok and min(short.tolist()) >= 0.0:
-            self._active = S
-            if min(g_l[self.k:]) >= 0.0:  # inside the box already: C u - d is the answer's
-                self._at = g
-                return u, g, short
-            self._at = None
-            return np.minimum(np.maximum(u, self.lo), self.hi), g, short
-        return None, g, short
+            return None, None
+        if not dual_ok:
+            return None, g
+        if tol is None:
+            feasible = _within(g_l, d)
+        else:
+            short = g + tol
+            if extra is not None:
+                short += extra
+            feasible = min(short.tolist()) >= 0.0
+        if not feasible:
+            return None, g
+        self._active = S
+        if min(g_l[self.k:]) >= 0.0:  # inside the box already: C u - d is the answer's
+            self._at = g
+            return u, g
+        self._at = None
+        return np.minimum(np.maximum(u, self.lo), self.hi), g
+
+    def _snap(self, u, S, C, X_S, neg, u_ref) -> np.ndarray:
+        """The fallback's multipliers are ρ times a slack, so u = u_ref + P⁻¹C_Sᵀλ is a sum of
+        terms far larger than itself. The box sides in S are set exactly (their round-off
+        goes), and each constraint gets the round-off of those terms as an allowance
+        (~5 ulp of |C|(|u_ref| + |P⁻¹C_Sᵀ||λ|)); the rows in S must still hold to it."""
+        k, m = self.k, self.m
+        lo, hi = self.lo, self.hi
+        for i in S:
+            if i >= k + m:
+                u[i - k - m] = hi[i - k - m]
+            elif i >= k:
+                u[i - k] = lo[i - k]
+        terms = np.dot(np.abs(X_S), np.abs(neg))
+        terms += np.abs(u_ref)
+        return 1e-15 * np.dot(np.abs(C), terms)
 
     def _certify_batch(self, S, u_ref, P, lay, rounds: int):
         """``_certify`` for guesses that need several corrections (the fallback's): the Gram
@@ -518,7 +554,7 @@ class SafetyFilter:
             if len(held) == len(S) and not bad:  # certified in full, from u itself
                 X_S = XT.take(S, 1)
                 u = u_ref - np.dot(X_S, neg)
-                extra = None if reg is None else _slack_roundoff(C, X_S, neg, S, reg)
+                extra = None if reg is None else self._snap(u, S, C, X_S, neg, u_ref)
                 return self._kkt_point(S, u, neg, gap.take(S), lay, True, extra)[0]
             S = held + bad or [j for j, x in enumerate(loose.tolist()) if x < 0.0]
         return None
@@ -656,19 +692,15 @@ class SafetyFilter:
         then the working-set path (rows with no gradient become 0 >= -1)."""
         k = self.k
         C, d, reg = self._Cr, self._dr, self._reg
-        norms = np.sqrt((A * A).sum(1))
-        dead = norms <= 1e-9
-        some_dead = dead.any()
-        if some_dead:
-            norms[dead] = 1.0
-        inv = 1.0 / norms
+        # 1/‖a_i‖, or 0 for a row no u changes: it is left out, as 0 >= -1
+        inv_l = [1.0 / x if x > 1e-9 else 0.0 for x in np.sqrt((A * A).sum(1)).tolist()]
+        inv = np.array(inv_l)
         np.multiply(A, inv[:, None], out=C[:k])
         np.multiply(b, inv, out=d[:k])
         d[k:] = self._d[k:]  # the box as set
-        if some_dead:  # no u changes these rows: out of the problem
-            C[:k][dead] = 0.0
-            d[:k][dead] = -1.0
-            inv[dead] = 0.0
+        for i, x in enumerate(inv_l):
+            if not x:
+                d[i] = -1.0
         tol = FEAS_TOL * (1.0 + np.abs(d))
         gap = np.dot(C, u_ref)
         gap -= d
@@ -679,7 +711,7 @@ class SafetyFilter:
             u = np.minimum(np.maximum(u_ref, self.lo), self.hi)
             return u, self._fallback_status(u, A, b)[0]
         u = None
-        fresh = lambda: self._fallback_guess(u_ref, A, b, inv)  # noqa: E731
+        fresh = lambda: self._fallback_guess(u_ref, A, b, inv_l)  # noqa: E731
         # After an infeasible step its active set is the better bet; else a fresh guess.
         for guess in ((lambda: self._fb_warm), fresh) if self._prev_infeasible else (fresh,):
             S = guess()
@@ -695,7 +727,7 @@ class SafetyFilter:
                 u, fb = found
                 self._fb_warm = fb.tolist()
             else:  # the primal, Newton-polished: from the clipped u_ref first, then clarabel's
-                keep = ~dead
+                keep = inv > 0.0
                 An, bn = C[:k][keep], d[:k][keep]
                 Pm = self._P_diag if P is None else _symmetric(P)
                 u0 = u_ref.clip(self.lo, self.hi)
@@ -706,7 +738,7 @@ class SafetyFilter:
                     u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
         return u, self._fallback_status(u, A, b)[0]
 
-    def _fallback_guess(self, u_ref, A, b, inv) -> list[int]:
+    def _fallback_guess(self, u_ref, A, b, inv: list[float]) -> list[int]:
         """A first active set for the fallback: at the box vertex where the row least met
         over the box comes closest to holding (in input units), the box sides that vertex
         holds (where the row has a gradient) and the rows it violates (they keep a slack, so
@@ -718,16 +750,15 @@ class SafetyFilter:
         reach = self._reach  # of the rows as given
         if reach is None:
             reach = np.dot(A, self.box.mid) + np.dot(np.abs(A), self.box.rad) - b
-        _, i = min(((r * iv, i) for i, (r, iv) in enumerate(zip(reach.tolist(), inv.tolist(),
-                                                                 strict=True)) if iv),
-                   default=(0.0, -1))
+        _, i = min(((r * iv, i) for i, (r, iv) in enumerate(zip(reach.tolist(), inv, strict=True))
+                    if iv), default=(0.0, -1))
         if i < 0:
             return []  # no row has a gradient: the working-set path settles the box alone
         a = C[i].tolist()
         lo, hi = self.lo.tolist(), self.hi.tolist()
         v = [h if aj > 1e-9 else (lo_j if aj < -1e-9 else min(max(r, lo_j), h))
              for aj, lo_j, h, r in zip(a, lo, hi, u_ref.tolist(), strict=True)]
-        rows = [j for j, x in enumerate((np.dot(C, v) - d).tolist()) if x < 0.0]
+        rows = [j for j, x in enumerate((np.dot(C, np.array(v)) - d).tolist()) if x < 0.0]
         return (rows + [k + j for j, aj in enumerate(a) if aj < -1e-9]
                 + [k + m + j for j, aj in enumerate(a) if aj > 1e-9])
 
