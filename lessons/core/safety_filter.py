@@ -464,11 +464,11 @@ class SafetyFilter:
             S.append(j)
         return None
 
-    def _kkt_point(self, S, u, neg, gap_S, lay, dual_ok: bool, extra=None):
+    def _kkt_point(self, S, u, neg, gap_S, lay, dual_ok: bool, extra: float = 0.0):
         """The certificate of the point u = u_ref + P⁻¹C_Sᵀλ (``neg`` = -λ): C_S u = d_S to
         round-off (else the solve was not accurate: returns (None, None, None)) and, when the
-        multipliers are nonnegative (``dual_ok``), every constraint met. ``extra``: each
-        constraint's round-off allowance beyond the tolerances (the fallback's). Returns
+        multipliers are nonnegative (``dual_ok``), every constraint met. ``extra``: a
+        round-off allowance beyond the tolerances (the fallback's). Returns
         (the answer, clipped only if it needs it, or None; and C u - d). The QP's own
         tolerances (``tol`` None in ``lay``) are checked in plain floats, only where C u < d."""
         C, d, tol, _, reg = lay
@@ -478,12 +478,7 @@ class SafetyFilter:
             g[S] -= reg.take(S) * neg
         g_l = g.tolist()
         eq = 1e-9 * (1.0 + max(map(abs, gap_S.tolist())))
-        if extra is None:
-            off = max(map(abs, map(g_l.__getitem__, S)))
-        else:
-            e_l = extra.tolist()
-            off = max(abs(g_l[i]) - e_l[i] for i in S)
-        if off > eq:
+        if max(map(abs, map(g_l.__getitem__, S))) > eq + extra:
             return None, None
         if not dual_ok:
             return None, g
@@ -491,9 +486,7 @@ class SafetyFilter:
             feasible = _within(g_l, d)
         else:
             short = g + tol
-            if extra is not None:
-                short += extra
-            feasible = min(short.tolist()) >= 0.0
+            feasible = min(short.tolist()) >= -extra
         if not feasible:
             return None, g
         self._active = S
@@ -503,11 +496,12 @@ class SafetyFilter:
         self._at = None
         return np.minimum(np.maximum(u, self.lo), self.hi), g
 
-    def _snap(self, u, S, C, X_S, neg, u_ref) -> np.ndarray:
+    def _snap(self, u, S, X_S, neg, u_ref) -> float:
         """The fallback's multipliers are ρ times a slack, so u = u_ref + P⁻¹C_Sᵀλ is a sum of
         terms far larger than itself. The box sides in S are set exactly (their round-off
-        goes), and each constraint gets the round-off of those terms as an allowance
-        (~5 ulp of |C|(|u_ref| + |P⁻¹C_Sᵀ||λ|)); the rows in S must still hold to it."""
+        goes), and the constraints get the round-off of those terms as an allowance: ~5 ulp
+        of Σ_j (|u_ref| + |P⁻¹C_Sᵀ||λ|)_j, which bounds it for unit-normal rows and the box;
+        the rows in S must still hold to it."""
         k, m = self.k, self.m
         lo, hi = self.lo, self.hi
         for i in S:
@@ -515,9 +509,8 @@ class SafetyFilter:
                 u[i - k - m] = hi[i - k - m]
             elif i >= k:
                 u[i - k] = lo[i - k]
-        terms = np.dot(np.abs(X_S), np.abs(neg))
-        terms += np.abs(u_ref)
-        return 1e-15 * np.dot(np.abs(C), terms)
+        terms = float(np.dot(np.abs(X_S), np.abs(neg)).sum())
+        return 1e-15 * (terms + sum(map(abs, u_ref.tolist())))
 
     def _certify_batch(self, S, u_ref, P, lay, rounds: int):
         """``_certify`` for guesses that need several corrections (the fallback's): the Gram
@@ -554,7 +547,7 @@ class SafetyFilter:
             if len(held) == len(S) and not bad:  # certified in full, from u itself
                 X_S = XT.take(S, 1)
                 u = u_ref - np.dot(X_S, neg)
-                extra = None if reg is None else self._snap(u, S, C, X_S, neg, u_ref)
+                extra = 0.0 if reg is None else self._snap(u, S, X_S, neg, u_ref)
                 return self._kkt_point(S, u, neg, gap.take(S), lay, True, extra)[0]
             S = held + bad or [j for j, x in enumerate(loose.tolist()) if x < 0.0]
         return None
