@@ -7,9 +7,10 @@ Problem, for an input u in R^m and k barrier rows:
                u_min <= u <= u_max (hard input box)
 
 H defaults to a fixed diagonal weight W, which makes u_ref the desired input u_des (eq. 3).
-Lessons whose objective is a least-squares fit (lesson 5) pass their own H and u_ref. Inside,
-the box is written as rows too, one data layout for everything: C = [A; I; -I], d = [b; lo; -hi],
-C u >= d, filled in place each step.
+Lessons whose objective is a least-squares fit (lesson 5) pass their own H and u_ref; only its
+upper triangle is read, as LAPACK's Cholesky reads it. Inside, the box is written as rows too,
+one data layout for everything: C = [A; I; -I], d = [b; lo; -hi], C u >= d, filled in place
+each step (for a general H from the start: C u_ref - d decides stage 0 in one product).
 
 Every answer called ``shortcut`` or ``solved`` is *certified*: it meets every row and the box
 (to 1e-9 relative), and it is the exact optimum of a relaxation, or it carries nonnegative
@@ -28,11 +29,13 @@ Solving order, every step:
    a·u(ν)). For a general H, the H-projection onto that row, if it lands in the box. A
    relaxation's optimum that meets every row is the optimum.
 3. Exact shortcut, stage 2: the constraints active at the last answer that needed clarabel (or
-   this stage), solved as equalities (one Cholesky solve) and kept only if certified; a failed
-   guess is corrected up to three times, as in a primal-dual active-set method (the most
-   negative multiplier leaves, else the most violated constraint joins), each guess certified
-   in full; then the H-projection of u_ref onto each other violated row, kept if it lands in
-   the box and meets every row. (H⁻¹ comes from H's Cholesky factor, once per step.)
+   this stage), solved as equalities (Cholesky solves) and kept only if certified; a failed
+   guess is corrected up to three times, one constraint at a time (the most negative
+   multiplier leaves, else the most violated constraint joins), then from the warm set again
+   all at once on the Gram matrix of every constraint (negative multipliers leave, violated
+   constraints join: a primal-dual active-set iteration, up to eight guesses), each final
+   guess certified in full; then the H-projection of u_ref onto each other violated row, kept
+   if it lands in the box and meets every row.
 4. clarabel, on the dual of the QP restricted to a working set W of constraints (those u_ref
    violates, those active last time, those that stage 2's candidate violated):
    min ½λᵀGλ + (C_W u_ref - d_W)ᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, Jacobi-scaled. It has |W|
@@ -41,10 +44,10 @@ Solving order, every step:
    polished and certified as in stage 2 (dependent active rows at a degenerate vertex shed
    their smallest multipliers). A constraint outside W that the answer violates joins W and
    clarabel runs again. A row that no input in the box meets proves the step infeasible (go
-   to 5) for a few µs: checked once stage 2 fails (after an infeasible step, before stage 1;
-   without the shortcuts, before clarabel runs a second time). A Farkas certificate, checked
-   from clarabel's unbounded dual, also proves the step infeasible (go to 5). If
-   certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
+   to 5) for a few µs: checked where stage 2's warm guess first fails (after an infeasible
+   step, before stage 1; without the shortcuts, before clarabel runs a second time). A Farkas
+   certificate, checked from clarabel's unbounded dual, also proves the step infeasible (go to
+   5). If certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
    is polished; an answer that still cannot be certified is applied with status
    ``uncertified``, never ``solved``.
 5. Infeasible: a documented fallback. Each row, scaled to a unit normal, gets a nonnegative
@@ -54,13 +57,14 @@ Solving order, every step:
    the row multipliers, so it is certified the same way: first from guessed active sets (the
    box vertex where the row least met over the box comes closest to holding: the sides it
    holds and the rows it violates; and the last fallback's, tried first when the last step was
-   infeasible too), each corrected as in stage 2 (up to eight guesses), then by the
-   working-set path with clarabel. Should that fail, a semismooth
-   Newton iteration on the primal (violated rows and held box sides, from the clipped u_ref,
-   then from clarabel's answer to the primal in (u, √ρ s)) finds and certifies it. The
-   answer is applied and the step is reported as ``infeasible``, with each row's remaining
-   violation in ``slack``. (A violation below 1e-7 relative is round-off, and the step counts
-   as solved.)
+   infeasible too), each corrected all at once as in stage 2 (up to eight guesses; the box
+   sides held are set exactly, and the certificate allows the round-off of u's large terms,
+   λ being ρ times a slack), then by the working-set path with clarabel. Should that fail, a
+   semismooth Newton iteration on the primal (violated rows and held box sides, from the
+   clipped u_ref, then from clarabel's answer to the primal in (u, √ρ s)) finds and certifies
+   it. The answer is applied and the step is reported as ``infeasible``, with each row's
+   remaining violation in ``slack``. (A violation below 1e-7 relative is round-off, and the
+   step counts as solved.)
 
 The filter never raises on numbers and never returns NaN: non-finite inputs give the fallback
 ``u = clip(0)`` with status ``invalid``.
