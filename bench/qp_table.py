@@ -8,7 +8,7 @@ clarabel path alone (``use_shortcut=False``), and as references quadprog, daqp a
 (warm-started, eps 1e-8). Each solver gets the lesson's arguments (u_ref, A, b, H, box), and
 its time includes building its own input layout from them (for the filter: ``set_box``, then
 ``solve``). Each solver replays the whole sequence three times (fresh state each pass; the
-solvers take turns QP by QP); a QP's time is its fastest pass. Errors are max |u - u*|∞
+solvers take turns every 100 QPs); a QP's time is its fastest pass. Errors are max |u - u*|∞
 against the exact optimum (quadprog's active set, solved as a KKT system and checked). "hard"
 columns are over the steps that the filter's original shortcut (clip, then one projection)
 cannot settle, infeasible ones excluded; "infeas" is the median over infeasible steps, "found"
@@ -201,10 +201,12 @@ class _RefRun:
         return x, infeasible, t * 1e6, None
 
 
-def measure(qs: QPSet, refs=("quadprog", "daqp", "OSQP"), passes: int = 3) -> dict:
+def measure(qs: QPSet, refs=("quadprog", "daqp", "OSQP"), passes: int = 3,
+            block: int = 100) -> dict:
     """Per solver: times (µs, per QP the minimum over ``passes`` passes), errors vs the exact
-    optimum, infeasibility flags. The solvers take turns QP by QP (each keeps its own state
-    along the sequence), so that the machine's noise and drift hit all of them alike."""
+    optimum, infeasibility flags. The solvers take turns every ``block`` QPs (each keeps its
+    own state along the sequence): short enough that the machine's noise and drift hit all
+    of them alike, long enough that each runs as it would alone (its code and data warm)."""
     n = len(qs)
     qp = Quadprog(qs)
     exact = [exact_reference(qs, i, qp) for i in range(n)]
@@ -224,15 +226,16 @@ def measure(qs: QPSet, refs=("quadprog", "daqp", "OSQP"), passes: int = 3) -> di
                   "inf": np.zeros(n, bool), "status": [None] * n} for name in makers}
     for _ in range(passes):
         runs = {name: make() for name, make in makers.items()}
-        for i in range(n):
+        for start in range(0, n, block):
             for name, run in runs.items():
-                x, inf, t, status = run(i)
                 rec = out[name]
-                rec["t"][i] = min(rec["t"][i], t)
-                rec["inf"][i] = inf
-                rec["status"][i] = status
-                if exact[i] is not None and x is not None:
-                    rec["err"][i] = float(np.abs(np.asarray(x) - exact[i]).max())
+                for i in range(start, min(start + block, n)):
+                    x, inf, t, status = run(i)
+                    rec["t"][i] = min(rec["t"][i], t)
+                    rec["inf"][i] = inf
+                    rec["status"][i] = status
+                    if exact[i] is not None and x is not None:
+                        rec["err"][i] = float(np.abs(np.asarray(x) - exact[i]).max())
     return {"solvers": out, "infeasible": infeasible, "hard": hard & ~infeasible, "n": n}
 
 
