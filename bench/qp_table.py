@@ -6,13 +6,14 @@ Every QP a lesson run posed (``qp_record.RUNS``, recorded afresh unless ``--from
 saved set) is replayed in order through: the filter (exact shortcuts, then clarabel), its
 clarabel path alone (``use_shortcut=False``), and as references quadprog, daqp and OSQP
 (warm-started, eps 1e-8). Each solver gets the lesson's arguments (u_ref, A, b, H, box), and
-its time includes building its own input layout from them (for the filter: ``set_box``, then
-``solve``). Each solver replays the whole sequence three times (fresh state each pass; the
-solvers take turns every 100 QPs); a QP's time is its fastest pass. Errors are max |u - u*|∞
-against the exact optimum (quadprog's active set, solved as a KKT system and checked). "hard"
-columns are over the steps that the filter's original shortcut (clip, then one projection)
-cannot settle, infeasible ones excluded; "infeas" is the median over infeasible steps, "found"
-how many of them the solver reported as infeasible. The
+its time includes building its own input layout from them (for the filter: ``set_box``, as
+lesson 5 calls it every step, then ``solve``). Each solver replays the whole sequence
+three times (fresh state each pass; the solvers take turns every 100 QPs); a QP's time is its
+fastest pass. Errors are max |u - u*|∞ against the exact optimum (quadprog's active set,
+solved as a KKT system and checked). "hard" columns are over the steps that the filter's
+original shortcut (clip, then one projection) cannot settle, infeasible ones excluded;
+"infeas" is the median over infeasible steps, "found" how many of them the solver reported as
+infeasible. The
 references are bench extras: ``pip install -e '.[bench]'``.
 """
 
@@ -181,7 +182,7 @@ class _FilterRun:
         u_ref, A, b, H, lo, hi = self.qs.qp(i)
         f = self.filters[int(self.qs.stream[i])]
         t0 = time.perf_counter()
-        f.set_box(lo, hi)  # timed: the references' times include writing the box too
+        f.set_box(lo, hi)  # timed: lesson 5 sets it every step, the references write theirs
         res = f.solve(u_ref, A, b, H=H, use_shortcut=self.use_shortcut)
         t = time.perf_counter() - t0
         return res.u, res.status in BAD, t * 1e6, res.status

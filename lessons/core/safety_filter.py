@@ -218,6 +218,11 @@ class SafetyFilter:
         self._no_rows = (np.zeros((0, m)), np.zeros(0))
 
     def set_box(self, u_min, u_max) -> None:
+        """The input box from now on. A lesson may set it every step (lesson 5): the same box
+        again costs one comparison."""
+        if (type(u_min) is np.ndarray and type(u_max) is np.ndarray and hasattr(self, "box")
+                and (u_min.tolist(), u_max.tolist()) == self.box.ends):
+            return
         box = self.box = Box.of(u_min, u_max, self.m)
         k, m = self.k, self.m
         self._d[k:k + m] = box.lo

@@ -9,7 +9,6 @@ stages share.
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Callable
 
 import numpy as np
@@ -26,10 +25,11 @@ class Box:
     whose box moves (lesson 5), so the check is in plain floats and the derived vectors are
     computed only when a stage asks for them."""
 
-    __slots__ = ("lo", "hi", "_tols", "_span")
+    __slots__ = ("lo", "hi", "ends", "_tols", "_span")
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray) -> None:
         self.lo, self.hi = lo, hi
+        self.ends = (lo.tolist(), hi.tolist())  # to tell cheaply whether a new box is this one
         self._tols: tuple[np.ndarray, np.ndarray] | None = None
         self._span: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -41,9 +41,8 @@ class Box:
             lo = np.broadcast_to(lo, (m,)).copy()
         if hi.shape != (m,):
             hi = np.broadcast_to(hi, (m,)).copy()
-        lo_l, hi_l = lo.tolist(), hi.tolist()
-        if not (all(map(math.isfinite, lo_l)) and all(map(math.isfinite, hi_l))
-                and all(map(operator.le, lo_l, hi_l))):
+        span = (hi - lo).tolist()  # finite only if both ends are (inf - inf, NaN: not finite)
+        if not (math.isfinite(sum(span)) and min(span) >= 0.0):
             raise ValueError("input box must be finite with u_min <= u_max")
         return cls(lo, hi)
 
