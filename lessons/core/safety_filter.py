@@ -120,7 +120,7 @@ _FALLBACK_ROUNDS = 8  # the same for the infeasible fallback, whose active sets 
 def _within(g: list[float], d: np.ndarray) -> bool:
     """C u - d >= -FEAS_TOL (1 + |d|) for every constraint, in plain floats: the tolerance is
     looked at only where a constraint is below zero (the active ones, at round-off)."""
-    if min(g) >= 0.0:
+    if min(g) >= -FEAS_TOL:  # within the smallest tolerance of all
         return True
     d_l = d.tolist()
     return all(x >= -FEAS_TOL * (1.0 + abs(d_l[i])) for i, x in enumerate(g) if x < 0.0)
@@ -505,12 +505,8 @@ class SafetyFilter:
         self._at = None
         return np.minimum(np.maximum(u, self.lo), self.hi), g
 
-    def _snap(self, u, S, X_S, neg, u_ref) -> float:
-        """The fallback's multipliers are ρ times a slack, so u = u_ref + P⁻¹C_Sᵀλ is a sum of
-        terms far larger than itself. The box sides in S are set exactly (their round-off
-        goes), and the constraints get the round-off of those terms as an allowance: ~5 ulp
-        of Σ_j (|u_ref| + |P⁻¹C_Sᵀ||λ|)_j, which bounds it for unit-normal rows and the box;
-        the rows in S must still hold to it."""
+    def _snap(self, u: np.ndarray, S) -> None:
+        """The box sides in S, set exactly in u (their round-off goes)."""
         k, m = self.k, self.m
         lo, hi = self.lo, self.hi
         for i in S:
@@ -518,6 +514,13 @@ class SafetyFilter:
                 u[i - k - m] = hi[i - k - m]
             elif i >= k:
                 u[i - k] = lo[i - k]
+
+    @staticmethod
+    def _roundoff(X_S: np.ndarray, neg: np.ndarray, u_ref: np.ndarray) -> float:
+        """The fallback's multipliers are ρ times a slack, so u = u_ref + P⁻¹C_Sᵀλ is a sum of
+        terms far larger than itself: their round-off, ~5 ulp of Σ_j (|u_ref| + |P⁻¹C_Sᵀ||λ|)_j,
+        bounds each constraint's there (unit-normal rows and the box); the certificate allows
+        it when it cannot do without."""
         terms = float(np.dot(np.abs(X_S), np.abs(neg)).sum())
         return 1e-15 * (terms + sum(map(abs, u_ref.tolist())))
 
@@ -551,13 +554,21 @@ class SafetyFilter:
                 return None
             thr = DUAL_TOL * (1.0 + max(map(abs, vals)))
             held = [i for i, v in zip(S, vals, strict=True) if v <= thr]
-            bad = [j for j, x in enumerate((loose - np.dot(G_S, neg)).tolist())
-                   if x < 0.0 and j not in key]
+            margins = (loose - np.dot(G_S, neg)).tolist()
+            bad = ([] if min(margins) >= 0.0 else
+                   [j for j, x in enumerate(margins) if x < 0.0 and j not in key])
             if len(held) == len(S) and not bad:  # certified in full, from u itself
                 X_S = XT.take(S, 1)
                 u = u_ref - np.dot(X_S, neg)
-                extra = 0.0 if reg is None else self._snap(u, S, X_S, neg, u_ref)
-                return self._kkt_point(S, u, neg, gap.take(S), lay, True, extra)[0]
+                gap_S = gap.take(S)
+                if reg is None:
+                    return self._kkt_point(S, u, neg, gap_S, lay, True)[0]
+                self._snap(u, S)
+                found = self._kkt_point(S, u, neg, gap_S, lay, True)[0]
+                if found is None:  # with the round-off of u's large terms allowed
+                    extra = self._roundoff(X_S, neg, u_ref)
+                    found = self._kkt_point(S, u, neg, gap_S, lay, True, extra)[0]
+                return found
             S = held + bad or [j for j, x in enumerate(loose.tolist()) if x < 0.0]
         return None
 
@@ -708,7 +719,7 @@ class SafetyFilter:
         gap -= d
         lay = (C, d, tol, gap, reg)
         self._hint = None
-        if min((gap + tol).tolist()) >= 0.0:  # only rows no u can change were violated
+        if min(np.add(gap, tol).tolist()) >= 0.0:  # only rows no u can change were violated
             self._fb_warm = []
             u = np.minimum(np.maximum(u_ref, self.lo), self.hi)
             return u, self._fallback_status(u, A, b)[0]
