@@ -156,6 +156,36 @@ def test_bad_box_rejected():
         SafetyFilter(1, 1, -np.inf, 1.0)
 
 
+def test_setting_the_same_box_again_keeps_it_and_a_new_one_takes_effect():
+    """Lesson 5 sets its box every step: the same values again change nothing, new values (or
+    bad ones) are taken (or refused) as on the first call."""
+    f = SafetyFilter(2, 1, -1.0, 1.0)
+    f.set_box(np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    assert f.solve([5.0, 0.0], [[0.0, 1.0]], [-10.0]).u.tolist() == [1.0, 0.0]
+    f.set_box(np.array([-1.0, -1.0]), np.array([2.0, 1.0]))
+    assert f.solve([5.0, 0.0], [[0.0, 1.0]], [-10.0]).u.tolist() == [2.0, 0.0]
+    for lo, hi in (([np.nan, -1.0], [2.0, 1.0]), ([-1.0, -1.0], [2.0, np.inf]),
+                   ([3.0, -1.0], [2.0, 1.0])):
+        with pytest.raises(ValueError):
+            f.set_box(np.array(lo), np.array(hi))
+
+
+@pytest.mark.parametrize("shortcut", [True, False])
+def test_only_the_upper_triangle_of_h_is_read(shortcut):
+    """The docstring's promise: H's lower triangle is never read (LAPACK's Cholesky reads the
+    upper one), on feasible, hard and infeasible steps alike."""
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        A, b, u_ref, lo, hi, H, _ = _problem(int(rng.integers(1 << 30)), 4, 6, True, 1.5)
+        garbled = H.copy()
+        garbled[np.tril_indices(4, -1)] = rng.normal(size=6) * 10.0
+        f, g = SafetyFilter(4, 6, lo, hi), SafetyFilter(4, 6, lo, hi)
+        r1 = f.solve(u_ref, A, b, H=H, use_shortcut=shortcut)
+        r2 = g.solve(u_ref, A, b, H=garbled, use_shortcut=shortcut)
+        assert r1.status == r2.status
+        np.testing.assert_allclose(r1.u, r2.u, atol=EXACT)
+
+
 # -- property tests against quadprog ----------------------------------------------------------
 def _problem(seed: int, m: int, k: int, general: bool, spread: float):
     rng = np.random.default_rng(seed)
