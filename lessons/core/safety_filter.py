@@ -189,6 +189,9 @@ class SafetyFilter:
         self._C[k + m:] = -np.eye(m)
         self._d = np.zeros(n_con)  # [b; lo; -hi]
         self._all_idx = np.arange(n_con)
+        self._Cr = self._C.copy()  # the fallback's layout: unit-normal rows, then the box
+        self._dr = np.zeros(n_con)  # (set_box writes its box part)
+        self._fb_margin: tuple[np.ndarray, np.ndarray] | None = None
         self.set_box(u_min, u_max)
         self.W = np.ones(m) if weights is None else np.asarray(weights, float).copy()
         if self.W.shape != (m,) or np.any(self.W <= 0):
@@ -205,8 +208,6 @@ class SafetyFilter:
         self._warm_first = False  # the last hard step needed stage 2 or clarabel
         self._was_infeasible = self._prev_infeasible = False
         self._fb_warm: list[int] = []  # constraints active at the last fallback answer
-        self._Cr = self._C.copy()  # the fallback's layout: unit-normal rows, then the box
-        self._dr = np.zeros(n_con)
         self._reg = np.zeros(n_con)  # the fallback's ρ⁻¹ on the row multipliers
         self._reg[:k] = 1.0 / SLACK_WEIGHT
         self._reg_diag = np.diag(self._reg)
@@ -227,6 +228,7 @@ class SafetyFilter:
         k, m = self.k, self.m
         self._d[k:k + m] = box.lo
         np.negative(box.hi, out=self._d[k + m:])
+        self._dr[k:] = self._d[k:]
 
     @property
     def lo(self) -> np.ndarray:
@@ -303,7 +305,8 @@ class SafetyFilter:
                 # infeasible steps come in runs: a row that nothing in the box meets proves
                 # this one infeasible too, before any shortcut or QP is tried
                 u, status = self._fallback(u_ref, A, b, P)
-                return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
+                return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
+                                    self._iters)
             # Stage 1 first, unless the last step that got past it needed stage 2 or clarabel:
             # active sets persist from step to step, so then stage 2 is tried first.
             if easy and not self._warm_first:
@@ -339,7 +342,8 @@ class SafetyFilter:
                 tol = FEAS_TOL * (1.0 + np.abs(d))
             if u is _INFEASIBLE or self._proven_infeasible(A, b, tol):
                 u, status = self._fallback(u_ref, A, b, P)
-                return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
+                return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
+                                    self._iters)
             if easy and self._warm_first:
                 found = (project_one(u_ref, u0, margin, A, b, self.box, self._hinv_of(P)) if general
                          else project_box(u_ref, u0, margin, A, b, self.box, self.W))  # stage 1
@@ -356,7 +360,7 @@ class SafetyFilter:
         if tol is None:
             tol = FEAS_TOL * (1.0 + np.abs(d))
         u, status = self._solve_qp(u_ref, A, b, P, tol, gap, use_shortcut)
-        return FilterResult(u, status, A @ u - b, b, elapsed_us(t0), self._iters)
+        return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0), self._iters)
 
     def _solve_cone(self, u_ref, A, b, H, cone, use_shortcut, t0) -> FilterResult:
         """Rows, box and one quadratic cone: ``cone.ConeQP`` (its exact shortcuts, then clarabel
@@ -387,12 +391,19 @@ class SafetyFilter:
     def _fallback_status(self, u, A, b) -> tuple[str, np.ndarray, np.ndarray]:
         """(status, margin, b) for a fallback answer."""
         margin = A @ u - b
+        self._fb_margin = (u, margin)  # the step's result reports it (``_margin``)
         # A violation at round-off level is not an infeasible problem: call it solved.
         if all(x >= -ROUNDOFF_VIOLATION * (1.0 + abs(bi))
                for x, bi in zip(margin.tolist(), b.tolist(), strict=True)):
             return SOLVED, margin, b
         self._was_infeasible = True
         return INFEASIBLE, margin, b
+
+    def _margin(self, u: np.ndarray, A, b) -> np.ndarray:
+        """A u - b for the step's answer: the fallback's status computed it already."""
+        last = self._fb_margin
+        self._fb_margin = None
+        return last[1] if last is not None and last[0] is u else A @ u - b
 
     def _hinv_of(self, P: np.ndarray | None):
         """M -> P⁻¹ M for the step's P, for vectors and matrices (the shortcuts' view)."""
@@ -710,7 +721,6 @@ class SafetyFilter:
         inv = np.array(inv_l)
         np.multiply(A, inv[:, None], out=C[:k])
         np.multiply(b, inv, out=d[:k])
-        d[k:] = self._d[k:]  # the box as set
         for i, x in enumerate(inv_l):
             if not x:
                 d[i] = -1.0
@@ -719,10 +729,6 @@ class SafetyFilter:
         gap -= d
         lay = (C, d, tol, gap, reg)
         self._hint = None
-        if min(np.add(gap, tol).tolist()) >= 0.0:  # only rows no u can change were violated
-            self._fb_warm = []
-            u = np.minimum(np.maximum(u_ref, self.lo), self.hi)
-            return u, self._fallback_status(u, A, b)[0]
         u = None
         fresh = lambda: self._fallback_guess(u_ref, A, b, inv_l)  # noqa: E731
         # After an infeasible step its active set is the better bet; else a fresh guess.
@@ -734,6 +740,9 @@ class SafetyFilter:
                     break
         if u is not None:
             self._fb_warm = self._active
+        elif min(np.add(gap, tol).tolist()) >= 0.0:  # only rows no u can change were violated
+            self._fb_warm = []
+            u = np.minimum(np.maximum(u_ref, self.lo), self.hi)
         else:
             found = self._working_set(u_ref, P, lay, self._fb_warm, A, b)
             if found is not None:
