@@ -294,6 +294,28 @@ def test_infeasible_found_without_a_qp_and_by_farkas():
     assert res.slack.max() == pytest.approx(0.15, abs=1e-6)
 
 
+@pytest.mark.parametrize("general", [False, True])
+@pytest.mark.parametrize("shortcut", [True, False])
+def test_a_step_infeasible_by_a_hair_is_called_infeasible(general, shortcut):
+    """Found by the sequence test: rows that no input meets by 5e-6 (the least violation over
+    the box), which neither the working set nor clarabel's primal could certify either way. The
+    LP of the least violation proves it infeasible, and the answer is the documented fallback."""
+    A, b, u_ref, lo, hi, H, W = _problem(790, 3, 5, general, 1.5)
+    rng = np.random.default_rng(791)
+    f = SafetyFilter(3, 5, lo, hi, weights=W)
+    for _ in range(2):
+        A = A + 0.05 * rng.normal(size=A.shape)
+        b = b + 0.05 * rng.normal(size=b.shape)
+        u_ref = u_ref + 0.1 * rng.normal(size=3)
+        res = f.solve(u_ref, A, b, H=H, use_shortcut=shortcut)
+    Hm = np.diag(W) if H is None else H
+    Cb, db = box_rows(lo, hi)
+    assert solve_qp_oracle(Hm, u_ref, np.vstack([A, Cb]), np.concatenate([b, db])) is None
+    assert res.status == INFEASIBLE
+    np.testing.assert_allclose(res.u, fallback_reference(Hm, u_ref, A, b, lo, hi), rtol=1e-7,
+                               atol=1e-6)
+
+
 def test_clarabel_wrapper_takes_cone_blocks():
     """The wrapper is not tied to nonnegative rows: a second-order cone block plugs in the
     same way (the sampled-data issue's energy row). min ½‖x - r‖² s.t. x1 >= -5, ‖x‖ <= 1."""

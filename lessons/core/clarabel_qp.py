@@ -82,6 +82,24 @@ class ClarabelQP:
         return self.solver.solve()
 
 
+def least_violation(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float | None:
+    """The least t >= 0 with A u + t >= b for some u in the box: an LP, solved once by clarabel
+    (rare: only when a QP could not be certified). 0 when the rows can all hold; None when
+    clarabel does not finish."""
+    k, m = A.shape
+    n = m + 1
+    G = np.zeros((k + 2 * m + 1, n))  # as G x + s = h, s >= 0, x = (u, t)
+    G[:k, :m], G[:k, m] = -A, -1.0
+    G[k:k + m, :m], G[k + m:k + 2 * m, :m] = np.eye(m), -np.eye(m)
+    G[-1, m] = -1.0
+    h = np.concatenate([-b, hi, -lo, [0.0]])
+    solver = clarabel.DefaultSolver(sparse.csc_matrix((n, n)), np.r_[np.zeros(m), 1.0],
+                                    sparse.csc_matrix(G), h, [clarabel.NonnegativeConeT(len(h))],
+                                    _settings(1e-10))
+    sol = solver.solve()
+    return max(float(sol.x[m]), 0.0) if sol.status in OK else None
+
+
 def dual_qp(w: int) -> ClarabelQP:
     """min ½λᵀGλ - cᵀλ over λ >= 0 (as -λ + s = 0, s >= 0): only G and c change. clarabel
     only has to tell the active constraints apart (the polish makes the answer exact), so

@@ -49,7 +49,8 @@ Solving order, every step:
    certificate, checked from clarabel's unbounded dual, also proves the step infeasible (go to
    5). If certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
    is polished; an answer that still cannot be certified is applied with status
-   ``uncertified``, never ``solved``.
+   ``uncertified``, never ``solved`` (unless the least violation of the rows over the box,
+   an LP, is beyond round-off: then the step is infeasible, go to 5).
 5. Infeasible: a documented fallback. Each row, scaled to a unit normal, gets a nonnegative
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
@@ -90,7 +91,14 @@ import numpy as np
 from scipy.linalg.lapack import dposv
 
 from .barriers import stack
-from .clarabel_qp import DUAL_INFEASIBLE, OK, PRIMAL_INFEASIBLE, ClarabelQP, shared_dual_qp
+from .clarabel_qp import (
+    DUAL_INFEASIBLE,
+    OK,
+    PRIMAL_INFEASIBLE,
+    ClarabelQP,
+    least_violation,
+    shared_dual_qp,
+)
 from .cone import ConeQP
 from .filter_result import (
     BAD,
@@ -674,7 +682,7 @@ class SafetyFilter:
     def _rescue(self, u_ref, A, b, P, tol) -> tuple[np.ndarray, str]:
         """clarabel on the full primal (every row that can bind, and the box) at tight
         tolerance, its active set polished; status ``uncertified`` if even that cannot be
-        checked."""
+        checked, unless the rows provably cannot all hold (``_rows_cannot_hold``)."""
         C, d = self._C, self._d
         a_min = A @ self.box.mid - np.abs(A) @ self.box.rad
         live = np.ones(len(d), bool)
@@ -706,7 +714,21 @@ class SafetyFilter:
         if u is not None:
             self._warm = S[used].tolist()
             return u.clip(self.lo, self.hi), SOLVED
+        if self._rows_cannot_hold(A, b):
+            return self._fallback(u_ref, A, b, P)
         return np.minimum(np.maximum(x, self.lo), self.hi), UNCERTIFIED
+
+    def _rows_cannot_hold(self, A, b) -> bool:
+        """A last proof of infeasibility, for a QP that nothing could certify: even the least
+        violation of the unit-normal rows over the box (an LP) is beyond round-off, so the step
+        is the fallback's (rows no u changes count only if violated themselves)."""
+        norms = np.sqrt((A * A).sum(1))
+        keep = norms > 1e-9
+        if (b[~keep] > FEAS_TOL * (1.0 + np.abs(b[~keep]))).any():
+            return True
+        An, bn = A[keep] / norms[keep, None], b[keep] / norms[keep]
+        t = least_violation(An, bn, self.lo, self.hi) if len(bn) else 0.0
+        return t is not None and t > ROUNDOFF_VIOLATION * (1.0 + float(np.abs(bn).max(initial=0.0)))
 
     def _fallback(self, u_ref, A, b, P) -> tuple[np.ndarray, str]:
         """Rows relaxed by slacks measured in input units (each row scaled to a unit normal),
