@@ -125,6 +125,11 @@ _STAGE2_ROUNDS = 4  # active-set guesses (the warm one, then corrections) before
 _FALLBACK_ROUNDS = 8  # the same for the infeasible fallback, whose active sets are larger
 
 
+def _tolerance(d: np.ndarray) -> np.ndarray:
+    """What "C u - d >= 0 holds" allows per constraint: FEAS_TOL relative to |d|."""
+    return FEAS_TOL * (1.0 + np.abs(d))
+
+
 def _within(g: list[float], d: np.ndarray) -> bool:
     """C u - d >= -FEAS_TOL (1 + |d|) for every constraint, in plain floats: the tolerance is
     looked at only where a constraint is below zero (the active ones, at round-off)."""
@@ -196,7 +201,6 @@ class SafetyFilter:
         self._C[k:k + m] = np.eye(m)
         self._C[k + m:] = -np.eye(m)
         self._d = np.zeros(n_con)  # [b; lo; -hi]
-        self._all_idx = np.arange(n_con)
         self._Cr = self._C.copy()  # the fallback's layout: unit-normal rows, then the box
         self._dr = np.zeros(n_con)  # (set_box writes its box part)
         self._fb_margin: tuple[np.ndarray, np.ndarray] | None = None
@@ -339,7 +343,7 @@ class SafetyFilter:
                 u = self._certify(self._warm, u_ref, P, lay, _STAGE2_ROUNDS,
                                   proof=lambda: self._proven_infeasible(A, b, tol))
                 if u is None:  # corrected all at once, from the warm set again
-                    tol = FEAS_TOL * (1.0 + np.abs(d))
+                    tol = _tolerance(d)
                     lay = (C, d, tol, gap, None)
                     u = self._certify_batch(self._warm, u_ref, P, lay, _FALLBACK_ROUNDS)
                 if u is not None and u is not _INFEASIBLE:
@@ -347,7 +351,7 @@ class SafetyFilter:
                     margin = self._at[:k] if self._at is not None else A @ u - b
                     return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
             if tol is None:
-                tol = FEAS_TOL * (1.0 + np.abs(d))
+                tol = _tolerance(d)
             if u is _INFEASIBLE or self._proven_infeasible(A, b, tol):
                 u, status = self._fallback(u_ref, A, b, P)
                 return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
@@ -366,7 +370,7 @@ class SafetyFilter:
                     return FilterResult(found[0], SHORTCUT, found[1], b, elapsed_us(t0))
             self._warm_first = True
         if tol is None:
-            tol = FEAS_TOL * (1.0 + np.abs(d))
+            tol = _tolerance(d)
         u, status = self._solve_qp(u_ref, A, b, P, tol, gap, use_shortcut)
         return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0), self._iters)
 
@@ -478,7 +482,7 @@ class SafetyFilter:
             if g is None:
                 return None  # G nearly singular: λ does not solve its system
             if tol is None:
-                tol = FEAS_TOL * (1.0 + np.abs(d))
+                tol = _tolerance(d)
             bad = g + tol < 0.0
             if proof is not None and proof():
                 return _INFEASIBLE
@@ -746,7 +750,7 @@ class SafetyFilter:
         for i, x in enumerate(inv_l):
             if not x:
                 d[i] = -1.0
-        tol = FEAS_TOL * (1.0 + np.abs(d))
+        tol = _tolerance(d)
         gap = np.dot(C, u_ref)
         gap -= d
         lay = (C, d, tol, gap, reg)
