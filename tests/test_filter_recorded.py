@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from bench.qp_record import load
-from lessons.core.safety_filter import INFEASIBLE, SHORTCUT, SOLVED
+from lessons.core.safety_filter import INFEASIBLE, SHORTCUT, SOLVED, SafetyFilter
 from tests.qp_reference import (
     box_rows,
     fallback_reference,
@@ -74,3 +74,15 @@ def test_recorded_qps_exact_and_honest(qs, use_shortcut):
             np.testing.assert_allclose(res.u, enum, atol=EXACT, rtol=0)
         n_exact += 1
     assert n_exact + n_inf >= len(qs) - 3
+
+
+@pytest.mark.parametrize("i", [57, 106, 108, 109, 114])
+def test_fallback_active_set_iteration_does_not_cycle(i):
+    """Infeasible lesson 5 steps (γ = 12) on which the fallback's all-at-once active-set
+    exchanges cycled, so that clarabel had to settle them (35–54 iterations): with the
+    least-index safeguard the exchanges certify the documented answer themselves."""
+    qs = next(q for q in SETS if q.label == "human-replay gamma=12")
+    u_ref, A, b, H, lo, hi = qs.qp(i)
+    res = SafetyFilter(qs.m, qs.k, lo, hi, weights=qs.W).solve(u_ref, A, b, H=H)
+    assert res.status == INFEASIBLE and res.iterations == 0
+    np.testing.assert_allclose(res.u, fallback_reference(H, u_ref, A, b, lo, hi), atol=1e-6)

@@ -33,9 +33,11 @@ Solving order, every step:
    guess is corrected up to three times, one constraint at a time (the most negative
    multiplier leaves, else the most violated constraint joins), then from the warm set again
    all at once on the Gram matrix of every constraint (negative multipliers leave, violated
-   constraints join: a primal-dual active-set iteration, up to eight guesses), each final
-   guess certified in full; then the H-projection of u_ref onto each other violated row, kept
-   if it lands in the box and meets every row.
+   constraints join: a primal-dual active-set iteration, up to eight guesses; once the count
+   of wrong constraints stops falling, only the lowest-numbered one changes side, the
+   Júdice–Pires safeguard against cycling), each final guess certified in full; then the
+   H-projection of u_ref onto each other violated row, kept if it lands in the box and meets
+   every row.
 4. clarabel, on the dual of the QP restricted to a working set W of constraints (those u_ref
    violates, those active last time, those that stage 2's candidate violated):
    min ½λᵀGλ + (C_W u_ref - d_W)ᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, Jacobi-scaled. It has |W|
@@ -58,7 +60,8 @@ Solving order, every step:
    the row multipliers, so it is certified the same way: first from guessed active sets (the
    box vertex where the row least met over the box comes closest to holding: the sides it
    holds and the rows it violates; and the last fallback's, tried first when the last step was
-   infeasible too), each corrected all at once as in stage 2 (up to eight guesses; the box
+   infeasible too), each corrected as in stage 2 (up to 32 guesses, as the safeguard's single
+   changes take more of them; the box
    sides held are set exactly, and the certificate allows the round-off of u's large terms,
    λ being ρ times a slack), then by the working-set path with clarabel. Should that fail, a
    semismooth Newton iteration on the primal (violated rows and held box sides, from the
@@ -122,7 +125,10 @@ from .shortcuts import Box, interval, interval_fallback, project_box, project_on
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
 _INFEASIBLE = object()  # marker: infeasibility proven
 _STAGE2_ROUNDS = 4  # active-set guesses (the warm one, then corrections) before clarabel
-_FALLBACK_ROUNDS = 8  # the same for the infeasible fallback, whose active sets are larger
+_BATCH_ROUNDS = 8  # then all-at-once corrections (``_certify_batch``) before clarabel
+_FALLBACK_ROUNDS = 32  # the same for the infeasible fallback, whose active sets are larger
+# (its exchanges turn single when they stop making progress, which takes more rounds)
+_PATIENCE = 2  # block exchanges without progress before single ones (``_certify_batch``)
 
 
 def _tolerance(d: np.ndarray) -> np.ndarray:
@@ -130,13 +136,17 @@ def _tolerance(d: np.ndarray) -> np.ndarray:
     return FEAS_TOL * (1.0 + np.abs(d))
 
 
-def _within(g: list[float], d: np.ndarray) -> bool:
-    """C u - d >= -FEAS_TOL (1 + |d|) for every constraint, in plain floats: the tolerance is
-    looked at only where a constraint is below zero (the active ones, at round-off)."""
-    if min(g) >= -FEAS_TOL:  # within the smallest tolerance of all
+def _within(g: list[float], d: np.ndarray, rel: float = FEAS_TOL) -> bool:
+    """C u - d >= -rel (1 + |d|) for every constraint, in plain floats: the tolerance is
+    looked at only where a constraint is below -rel, the most negative one first (on a hard
+    or infeasible step it decides). ``g`` is finite: every caller has checked its inputs."""
+    worst = min(g, default=0.0)
+    if worst >= -rel:  # within the smallest tolerance of all
         return True
     d_l = d.tolist()
-    return all(x >= -FEAS_TOL * (1.0 + abs(d_l[i])) for i, x in enumerate(g) if x < 0.0)
+    if worst < -rel * (1.0 + abs(d_l[g.index(worst)])):
+        return False
+    return all(x >= -rel * (1.0 + abs(d_l[i])) for i, x in enumerate(g) if x < -rel)
 
 
 def _floats(x, shape: tuple[int, ...]) -> np.ndarray:
@@ -147,17 +157,6 @@ def _floats(x, shape: tuple[int, ...]) -> np.ndarray:
 
 
 _F64 = np.dtype(float)
-
-
-def _rows_hold(margin: list[float], b: np.ndarray) -> bool:
-    """Every row holds to FEAS_TOL at a point where some row is below zero: the most negative
-    one decides first (on a hard step it fails there, before any other tolerance)."""
-    worst = min(margin, default=0.0)
-    if worst >= 0.0:
-        return True
-    if worst < -FEAS_TOL * (1.0 + abs(float(b[margin.index(worst)]))):
-        return False
-    return holds(np.array(margin), b)
 
 
 def _total(a: np.ndarray) -> float:
@@ -297,7 +296,7 @@ class SafetyFilter:
                 if min(gap_l) >= 0.0:
                     return FilterResult(u0, SHORTCUT, margin, b, elapsed_us(t0))  # stage 0
                 easy = min(gap_l[k:]) >= -1e-12
-                if easy and _rows_hold(gap_l[:k], b):
+                if easy and _within(gap_l[:k], b):
                     return FilterResult(u0, SHORTCUT, margin, b, elapsed_us(t0))  # stage 0
             elif holds(margin, b):
                 return FilterResult(u0, SHORTCUT, margin, b, elapsed_us(t0))  # stage 0
@@ -313,7 +312,7 @@ class SafetyFilter:
                 margin = A @ u - b
                 if holds(margin, b):
                     return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
-            if self._prev_infeasible and self._row_impossible(A, b, None):
+            if self._prev_infeasible and self._row_impossible(A, b):
                 # infeasible steps come in runs: a row that nothing in the box meets proves
                 # this one infeasible too, before any shortcut or QP is tried
                 u, status = self._fallback(u_ref, A, b, P)
@@ -341,21 +340,21 @@ class SafetyFilter:
             if self._warm:  # stage 2
                 lay = (C, d, tol, gap, None)
                 u = self._certify(self._warm, u_ref, P, lay, _STAGE2_ROUNDS,
-                                  proof=lambda: self._proven_infeasible(A, b, tol))
+                                  proof=lambda: self._proven_infeasible(A, b))
                 if u is None:  # corrected all at once, from the warm set again
                     tol = _tolerance(d)
                     lay = (C, d, tol, gap, None)
-                    u = self._certify_batch(self._warm, u_ref, P, lay, _FALLBACK_ROUNDS)
+                    u = self._certify_batch(self._warm, u_ref, P, lay, _BATCH_ROUNDS)
                 if u is not None and u is not _INFEASIBLE:
                     self._warm, self._warm_first = self._active, True
                     margin = self._at[:k] if self._at is not None else A @ u - b
                     return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
-            if tol is None:
-                tol = _tolerance(d)
-            if u is _INFEASIBLE or self._proven_infeasible(A, b, tol):
+            if u is _INFEASIBLE or self._proven_infeasible(A, b):
                 u, status = self._fallback(u_ref, A, b, P)
                 return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
                                     self._iters)
+            if tol is None:
+                tol = _tolerance(d)
             if easy and self._warm_first:
                 found = (project_one(u_ref, u0, margin, A, b, self.box, self._hinv_of(P)) if general
                          else project_box(u_ref, u0, margin, A, b, self.box, self.W))  # stage 1
@@ -405,8 +404,7 @@ class SafetyFilter:
         margin = A @ u - b
         self._fb_margin = (u, margin)  # the step's result reports it (``_margin``)
         # A violation at round-off level is not an infeasible problem: call it solved.
-        if all(x >= -ROUNDOFF_VIOLATION * (1.0 + abs(bi))
-               for x, bi in zip(margin.tolist(), b.tolist(), strict=True)):
+        if _within(margin.tolist(), b, ROUNDOFF_VIOLATION):
             return SOLVED, margin, b
         self._was_infeasible = True
         return INFEASIBLE, margin, b
@@ -551,10 +549,18 @@ class SafetyFilter:
         """``_certify`` for guesses that need several corrections (the fallback's): the Gram
         matrix of every constraint is formed once, each round solves on S and reads every
         constraint's margin from it, and S is corrected all at once (negative multipliers
-        leave, violated constraints join: a primal-dual active-set iteration). Only the
-        final candidate is formed in u and certified in full (``_kkt_point``). Every
-        constraint's margin at u(λ) plus its tolerance is gap + tol - G_S(-λ); on S it is zero
-        by construction (ρ⁻¹λ included), so only the others are read."""
+        leave, violated constraints join: a primal-dual active-set iteration, i.e. block
+        principal pivoting on the dual's complementarity problem). Only the final candidate
+        is formed in u and certified in full (``_kkt_point``). Every constraint's margin at
+        u(λ) plus its tolerance is gap + tol - G_S(-λ); on S it is zero by construction (ρ⁻¹λ
+        included), so only the others are read.
+
+        Block exchanges can cycle (the fallback's multipliers span ρ = 1e6 in scale, and
+        they did on one isolated infeasible step in six). As in Júdice and Pires' safeguard,
+        when the count of wrong constraints has not fallen below its best for
+        ``_PATIENCE`` rounds, only the first wrong one changes side (Murty's least-index
+        rule, finite for the positive definite G of rows and one side per input) until the
+        count beats its best again."""
         C, d, tol, gap, reg = lay
         XT = self._hinv_rows(C, P)  # P⁻¹Cᵀ, m × n
         G = np.dot(C, XT)
@@ -562,12 +568,10 @@ class SafetyFilter:
             G += self._reg_diag
         loose = gap + tol
         S = list(S)
-        seen = set()
+        best, strikes = len(loose), 0
         for _ in range(rounds):
-            key = frozenset(S)
-            if not S or key in seen:
-                return None  # cycling: let the working-set path decide
-            seen.add(key)
+            if not S:
+                return None  # u_ref meets every constraint: not the fallback's case
             G_S = G.take(S, 1)
             _, neg, info = dposv(G_S.take(S, 0), gap.take(S))  # -λ
             if info:
@@ -579,27 +583,43 @@ class SafetyFilter:
             held = [i for i, v in zip(S, vals, strict=True) if v <= thr]
             margins = (loose - np.dot(G_S, neg)).tolist()
             bad = ([] if min(margins) >= 0.0 else
-                   [j for j, x in enumerate(margins) if x < 0.0 and j not in key])
-            if len(held) == len(S) and not bad:  # certified in full, from u itself
-                X_S = XT.take(S, 1)
-                u = u_ref - np.dot(X_S, neg)
-                gap_S = gap.take(S)
-                if reg is None:
-                    return self._kkt_point(S, u, neg, gap_S, lay, True)[0]
-                self._snap(u, S)
-                found = self._kkt_point(S, u, neg, gap_S, lay, True)[0]
-                if found is None:  # with the round-off of u's large terms allowed
-                    extra = self._roundoff(X_S, neg, u_ref)
-                    found = self._kkt_point(S, u, neg, gap_S, lay, True, extra)[0]
-                return found
-            S = held + bad or [j for j, x in enumerate(loose.tolist()) if x < 0.0]
+                   [j for j, x in enumerate(margins) if x < 0.0 and j not in S])
+            wrong = len(S) - len(held) + len(bad)
+            if not wrong:  # certified in full, from u itself
+                return self._batch_point(S, XT, neg, u_ref, lay)
+            if wrong < best:
+                best, strikes = wrong, 0
+            else:
+                strikes += 1
+            if strikes <= _PATIENCE:  # (nothing left: from the constraints u_ref violates)
+                S = held + bad or [j for j, x in enumerate(loose.tolist()) if x < 0.0]
+            else:  # one change: the lowest-numbered wrong constraint changes side
+                j = min(min(set(S) - set(held), default=len(loose)), min(bad, default=len(loose)))
+                S = [i for i in S if i != j] if j in S else S + [j]
         return None
+
+    def _batch_point(self, S, XT, neg, u_ref, lay):
+        """The final candidate of ``_certify_batch``, formed in u and certified in full; for the
+        fallback, with its box sides set exactly and, only if it needs it, the round-off of
+        u's large terms allowed."""
+        reg = lay[4]
+        X_S = XT.take(S, 1)
+        u = u_ref - np.dot(X_S, neg)
+        gap_S = lay[3].take(S)
+        if reg is None:
+            return self._kkt_point(S, u, neg, gap_S, lay, True)[0]
+        self._snap(u, S)
+        found = self._kkt_point(S, u, neg, gap_S, lay, True)[0]
+        if found is None:
+            extra = self._roundoff(X_S, neg, u_ref)
+            found = self._kkt_point(S, u, neg, gap_S, lay, True, extra)[0]
+        return found
 
     def _solve_qp(self, u_ref, A, b, P, tol, gap, use_shortcut) -> tuple[np.ndarray, str]:
         lay = (self._C, self._d, tol, gap, None)
         # With the shortcuts on, solve has run the few-µs proof of infeasibility already.
         self._rows_checked = use_shortcut or self._prev_infeasible
-        if self._prev_infeasible and not use_shortcut and self._row_impossible(A, b, tol):
+        if self._prev_infeasible and not use_shortcut and self._row_impossible(A, b):
             return self._fallback(u_ref, A, b, P)
         found = self._working_set(u_ref, P, lay, self._warm, A, b)
         if found is _INFEASIBLE:
@@ -657,7 +677,7 @@ class SafetyFilter:
                 return None
             if not checked:  # before clarabel runs again, the few-µs proof of infeasibility
                 checked = True
-                if self._row_impossible(A, b, tol):
+                if self._row_impossible(A, b):
                     return _INFEASIBLE
             # u violates constraints outside W: they join the working set.
             grow = gap_u < -tol
@@ -668,20 +688,20 @@ class SafetyFilter:
             W = W_new
         return None
 
-    def _proven_infeasible(self, A, b, tol) -> bool:
+    def _proven_infeasible(self, A, b) -> bool:
         """``_row_impossible``, at most once per step (``_rows_checked``)."""
         if self._rows_checked:
             return False
         self._rows_checked = True
-        return self._row_impossible(A, b, tol)
+        return self._row_impossible(A, b)
 
-    def _row_impossible(self, A, b, tol) -> bool:
-        """Some row that no input in the box meets: the step is infeasible, no QP needed.
-        Each row's best over the box is kept for the fallback's first guess."""
-        t = FEAS_TOL * (1.0 + np.abs(b)) if tol is None else tol[:self.k]
+    def _row_impossible(self, A, b) -> bool:
+        """Some row that no input in the box meets (by more than FEAS_TOL relative): the step
+        is infeasible, no QP needed. Each row's best over the box is kept for the fallback's
+        first guess."""
         reach = np.dot(A, self.box.mid) + np.dot(np.abs(A), self.box.rad) - b
         self._reach = reach
-        return bool((reach < -t).any())
+        return not _within(reach.tolist(), b)
 
     def _rescue(self, u_ref, A, b, P, tol) -> tuple[np.ndarray, str]:
         """clarabel on the full primal (every row that can bind, and the box) at tight
