@@ -479,12 +479,12 @@ class SafetyFilter:
                 return u
             if g is None:
                 return None  # G nearly singular: λ does not solve its system
-            if tol is None:
-                tol = _tolerance(d)
-            bad = g + tol < 0.0
             if proof is not None and proof():
                 return _INFEASIBLE
             proof = None
+            if tol is None:
+                tol = _tolerance(d)
+            bad = g + tol < 0.0
             self._hint = bad if self._hint is None else self._hint | bad
             worst = g / tol
             worst[S] = np.inf  # held ones stay (round-off could rank one first)
