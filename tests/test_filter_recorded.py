@@ -86,3 +86,24 @@ def test_fallback_active_set_iteration_does_not_cycle(i):
     res = SafetyFilter(qs.m, qs.k, lo, hi, weights=qs.W).solve(u_ref, A, b, H=H)
     assert res.status == INFEASIBLE and res.iterations == 0
     np.testing.assert_allclose(res.u, fallback_reference(H, u_ref, A, b, lo, hi), atol=1e-6)
+
+
+@pytest.mark.parametrize("qs", [q for q in SETS if q.label.startswith("human-replay")],
+                         ids=lambda q: q.label)
+def test_infeasible_runs_proved_without_clarabel(qs):
+    """Inside a run of infeasible steps, a step whose rows can each hold but not all at once
+    is proved infeasible by the fallback's own slacks (a Farkas certificate), not by clarabel."""
+    filters = qs.filters()
+    last: dict[int, str] = {}
+    n_run = 0
+    for i in range(len(qs)):
+        u_ref, A, b, H, lo, hi = qs.qp(i)
+        sid = int(qs.stream[i])
+        f = filters[sid]
+        f.set_box(lo, hi)
+        res = f.solve(u_ref, A, b, H=H)
+        if res.status == INFEASIBLE and last.get(sid) == INFEASIBLE:
+            n_run += 1
+            assert res.iterations == 0, i
+        last[sid] = res.status
+    assert n_run >= 50

@@ -49,10 +49,13 @@ Solving order, every step:
    to 5) for a few µs: checked where stage 2's warm guess first fails (after an infeasible
    step, before stage 1; without the shortcuts, before clarabel runs a second time). A Farkas
    certificate, checked from clarabel's unbounded dual, also proves the step infeasible (go to
-   5). If certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
-   is polished; an answer that still cannot be certified is applied with status
-   ``uncertified``, never ``solved`` (unless the least violation of the rows over the box,
-   an LP, is beyond round-off: then the step is infeasible, go to 5).
+   5); after an infeasible step, before stage 1, so does one built from the fallback's own
+   answer (its slacks as the multipliers), so that inside a run of infeasible steps clarabel
+   is not needed for rows that each can hold but not all at once. If certification fails,
+   clarabel solves the full primal at tolerance 1e-10 and its active set is polished; an
+   answer that still cannot be certified is applied with status ``uncertified``, never
+   ``solved`` (unless the least violation of the rows over the box, an LP, is beyond
+   round-off: then the step is infeasible, go to 5).
 5. Infeasible: a documented fallback. Each row, scaled to a unit normal, gets a nonnegative
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
@@ -312,12 +315,16 @@ class SafetyFilter:
                 margin = A @ u - b
                 if holds(margin, b):
                     return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
-            if self._prev_infeasible and self._row_impossible(A, b):
+            if self._prev_infeasible:
                 # infeasible steps come in runs: a row that nothing in the box meets proves
-                # this one infeasible too, before any shortcut or QP is tried
-                u, status = self._fallback(u_ref, A, b, P)
-                return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
-                                    self._iters)
+                # this one infeasible too, before any shortcut or QP is tried; else the
+                # fallback's answer, if its slacks prove it (``_fallback_if_proven``)
+                found = (self._fallback(u_ref, A, b, P) if self._row_impossible(A, b)
+                         else self._fallback_if_proven(u_ref, A, b, P))
+                if found is not None:
+                    u, status = found
+                    return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
+                                        self._iters)
             # Stage 1 first, unless the last step that got past it needed stage 2 or clarabel:
             # active sets persist from step to step, so then stage 2 is tried first.
             if easy and not self._warm_first:
@@ -805,6 +812,22 @@ class SafetyFilter:
                 if u is None:
                     u = self._fallback_clarabel(u_ref, An, bn, Pm, P is not None)
         return u, self._fallback_status(u, A, b)[0]
+
+    def _fallback_if_proven(self, u_ref, A, b, P) -> tuple[np.ndarray, str] | None:
+        """The fallback's answer, when its slacks prove the step infeasible: with the unit-normal
+        rows' violations s at that answer as multipliers, sᵀd̂ exceeds the most sᵀĈu can be over
+        the box (a Farkas certificate, checked exactly in ``farkas``). As ρ grows the fallback's
+        slacks tend to the least violation itself, so on an infeasible step the certificate
+        nearly always holds; it proves what otherwise takes clarabel (rows that each can hold,
+        but not all at once). None, with nothing of it kept, when it does not."""
+        u, status = self._fallback(u_ref, A, b, P)
+        k = self.k
+        C, d = self._Cr[:k], self._dr[:k]
+        if status == INFEASIBLE and farkas(np.maximum(d - np.dot(C, u), 0.0), C, d, self.lo,
+                                           self.hi):
+            return u, status
+        self._was_infeasible, self._fb_margin = False, None
+        return None
 
     def _fallback_guess(self, u_ref, A, b, inv: list[float]) -> list[int]:
         """A first active set for the fallback: at the box vertex where the row least met
