@@ -107,3 +107,22 @@ def test_infeasible_runs_proved_without_clarabel(qs):
             assert res.iterations == 0, i
         last[sid] = res.status
     assert n_run >= 50
+
+
+@pytest.mark.parametrize(("label", "most"), [("human-replay", 15), ("human-replay gamma=12", 5)])
+def test_degenerate_warm_sets_settled_without_clarabel(label, most):
+    """Lesson 5's 14 control points give nearly parallel rows, so the corrected warm set is
+    often dependent (a degenerate vertex, its Gram matrix singular). The all-at-once
+    correction then takes the least-norm multipliers and certifies u itself, instead of
+    handing the step to clarabel: of these recordings' feasible steps, clarabel settled 33
+    and 7 before, 13 and 4 now."""
+    qs = next(q for q in SETS if q.label == label)
+    filters = qs.filters()
+    by_clarabel = 0
+    for i in range(len(qs)):
+        u_ref, A, b, H, lo, hi = qs.qp(i)
+        f = filters[int(qs.stream[i])]
+        f.set_box(lo, hi)
+        res = f.solve(u_ref, A, b, H=H)
+        by_clarabel += res.status == SOLVED and res.iterations > 0
+    assert by_clarabel <= most

@@ -35,9 +35,10 @@ Solving order, every step:
    all at once on the Gram matrix of every constraint (negative multipliers leave, violated
    constraints join: a primal-dual active-set iteration, up to eight guesses; once the count
    of wrong constraints stops falling, only the lowest-numbered one changes side, the
-   Júdice–Pires safeguard against cycling), each final guess certified in full; then the
-   H-projection of u_ref onto each other violated row, kept if it lands in the box and meets
-   every row.
+   Júdice–Pires safeguard against cycling; dependent constraints, whose Gram matrix is
+   singular, get nearly least-norm multipliers from a 1e-12 shift of its diagonal), each
+   final guess certified in full from u itself; then the H-projection of u_ref onto each
+   other violated row, kept if it lands in the box and meets every row.
 4. clarabel, on the dual of the QP restricted to a working set W of constraints (those u_ref
    violates, those active last time, those that stage 2's candidate violated):
    min ½λᵀGλ + (C_W u_ref - d_W)ᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, Jacobi-scaled. It has |W|
@@ -580,9 +581,13 @@ class SafetyFilter:
             if not S:
                 return None  # u_ref meets every constraint: not the fallback's case
             G_S = G.take(S, 1)
-            _, neg, info = dposv(G_S.take(S, 0), gap.take(S))  # -λ
-            if info:
-                return None
+            G_SS = G_S.take(S, 0)
+            _, neg, info = dposv(G_SS, gap.take(S))  # -λ
+            if info:  # dependent constraints (a degenerate vertex): the least-norm λ, nearly
+                G_SS.flat[::len(S) + 1] += 1e-12 * G_SS.trace()  # (u is certified anyway)
+                _, neg, info = dposv(G_SS, gap.take(S))
+                if info:
+                    return None
             vals = neg.tolist()
             if not math.isfinite(sum(vals)):
                 return None
