@@ -274,6 +274,7 @@ class SafetyFilter:
         m, k = self.m, self.k
         u_ref, A, b = _floats(u_ref, (m,)), _floats(A, (k, m)), _floats(b, (k,))
         general = H is not None
+        P = _floats(H, (m, m)) if general else None  # its upper triangle is what is read
         C, d = self._C, self._d
         self._prev_infeasible, self._was_infeasible = self._was_infeasible, False
         if use_shortcut and not general:
@@ -286,7 +287,7 @@ class SafetyFilter:
             gap = np.dot(C, u_ref)  # the rows' margins at u_ref, then its distances to the box
             gap -= d
             gap_l = gap.tolist()
-            finite = math.isfinite(sum(gap_l) + (float(H.sum()) if general else 0.0))
+            finite = math.isfinite(sum(gap_l) + (sum(P.ravel().tolist()) if general else 0.0))
         # Any NaN/inf in u_ref, A, b (or H) reaches the sum (inf·0 is NaN): one check.
         if not finite:
             u = np.clip(np.zeros(m), self.lo, self.hi)
@@ -305,7 +306,6 @@ class SafetyFilter:
             elif holds(margin, b):
                 return FilterResult(u0, SHORTCUT, margin, b, elapsed_us(t0))  # stage 0
             easy = not general or easy
-        P = _floats(H, (m, m)) if general else None  # its upper triangle is what is read
         if use_shortcut:
             if m == 1:  # the feasible set is an interval: its clip is the optimum
                 u = interval(u_ref, A, b, self.box)
