@@ -50,13 +50,13 @@ Solving order, every step:
    to 5) for a few µs: checked where stage 2's warm guess first fails (after an infeasible
    step, before stage 1; without the shortcuts, before clarabel runs a second time). A Farkas
    certificate, checked from clarabel's unbounded dual, also proves the step infeasible (go to
-   5); after an infeasible step, before stage 1, so does one built from the fallback's own
-   answer (its slacks as the multipliers), so that inside a run of infeasible steps clarabel
-   is not needed for rows that each can hold but not all at once. If certification fails,
-   clarabel solves the full primal at tolerance 1e-10 and its active set is polished; an
-   answer that still cannot be certified is applied with status ``uncertified``, never
-   ``solved`` (unless the least violation of the rows over the box, an LP, is beyond
-   round-off: then the step is infeasible, go to 5).
+   5); after an infeasible step, once stage 2 has failed, so does one built from the
+   fallback's own answer (its slacks as the multipliers), so that inside a run of infeasible
+   steps clarabel is not needed for rows that each can hold but not all at once. If
+   certification fails, clarabel solves the full primal at tolerance 1e-10 and its active set
+   is polished; an answer that still cannot be certified is applied with status
+   ``uncertified``, never ``solved`` (unless the least violation of the rows over the box,
+   an LP, is beyond round-off: then the step is infeasible, go to 5).
 5. Infeasible: a documented fallback. Each row, scaled to a unit normal, gets a nonnegative
    slack s (a distance in input space) with penalty ½ρ‖s‖², ρ = 1e6, while the box stays hard;
    rows with no control authority (a ≈ 0) are left out (no u changes them). That QP is always
@@ -316,16 +316,12 @@ class SafetyFilter:
                 margin = A @ u - b
                 if holds(margin, b):
                     return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
-            if self._prev_infeasible:
+            if self._prev_infeasible and self._row_impossible(A, b):
                 # infeasible steps come in runs: a row that nothing in the box meets proves
-                # this one infeasible too, before any shortcut or QP is tried; else the
-                # fallback's answer, if its slacks prove it (``_fallback_if_proven``)
-                found = (self._fallback(u_ref, A, b, P) if self._row_impossible(A, b)
-                         else self._fallback_if_proven(u_ref, A, b, P))
-                if found is not None:
-                    u, status = found
-                    return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
-                                        self._iters)
+                # this one infeasible too, before any shortcut or QP is tried
+                u, status = self._fallback(u_ref, A, b, P)
+                return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
+                                    self._iters)
             # Stage 1 first, unless the last step that got past it needed stage 2 or clarabel:
             # active sets persist from step to step, so then stage 2 is tried first.
             if easy and not self._warm_first:
@@ -357,8 +353,15 @@ class SafetyFilter:
                     self._warm, self._warm_first = self._active, True
                     margin = self._at[:k] if self._at is not None else A @ u - b
                     return FilterResult(u, SHORTCUT, margin, b, elapsed_us(t0))
+            found = None  # the fallback's (u, status), once the step is proven infeasible
             if u is _INFEASIBLE or self._proven_infeasible(A, b):
-                u, status = self._fallback(u_ref, A, b, P)
+                found = self._fallback(u_ref, A, b, P)
+            elif self._prev_infeasible:
+                # still in a run of infeasible steps, and stage 2 failed: the fallback, if its
+                # slacks prove the step infeasible (else the stages below settle it)
+                found = self._fallback_if_proven(u_ref, A, b, P)
+            if found is not None:
+                u, status = found
                 return FilterResult(u, status, self._margin(u, A, b), b, elapsed_us(t0),
                                     self._iters)
             if tol is None:
