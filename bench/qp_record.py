@@ -21,10 +21,12 @@ from lessons.core.params import ParamSet  # noqa: E402
 from lessons.core.safety_filter import SafetyFilter  # noqa: E402
 
 # Every lesson's default run, plus two runs whose infeasible steps come in runs: phase-plane
-# at its walls, and lesson 5 at γ = 12 (its default run has three, isolated).
+# at its walls, and lesson 5 at γ = 12 (its default run has three, isolated); and lesson 5 with
+# its continuous CBF, whose rows lose their gradient near ḋ = 0.
 RUNS: list[tuple[str, list[str]]] = [
     ("phase-plane", []), ("phase-plane", ["gamma=50"]), ("disk-2d", []), ("puma-wrist", []),
     ("energy-cbf", []), ("human-replay", []), ("human-replay", ["gamma=12"]),
+    ("human-replay", ["condition=continuous"]),
 ]
 
 

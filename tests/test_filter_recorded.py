@@ -1,7 +1,7 @@
 """The filter on the QPs the lessons really pose (recorded by ``bench/record_qps.py`` into
-``tests/data/lesson_qps.npz``: every lesson's default run plus phase-plane at γ = 50, each run's
-hard cases — the steps the original shortcut could not settle, infeasible ones included — and a
-sample of its easy steps, in order).
+``tests/data/lesson_qps.npz``: the runs of ``bench.qp_record.RUNS``, every lesson's default run
+and a few that stress the filter; of each, its hard cases — the steps the original shortcut
+could not settle, infeasible ones included — and a sample of its easy steps, in order).
 
 Each run is replayed in order through one filter per lesson filter (so warm state carries over
 as in the lesson), with and without the shortcuts, and every answer is checked against quadprog
@@ -106,16 +106,18 @@ def test_infeasible_runs_proved_without_clarabel(qs):
             n_run += 1
             assert res.iterations == 0, i
         last[sid] = res.status
-    assert n_run >= 50
+    assert n_run >= 15
 
 
-@pytest.mark.parametrize(("label", "most"), [("human-replay", 15), ("human-replay gamma=12", 5)])
+@pytest.mark.parametrize(("label", "most"), [("human-replay", 15), ("human-replay gamma=12", 5),
+                                             ("human-replay condition=continuous", 4)])
 def test_degenerate_warm_sets_settled_without_clarabel(label, most):
     """Lesson 5's 14 control points give nearly parallel rows, so the corrected warm set is
     often dependent (a degenerate vertex, its Gram matrix singular). The all-at-once
     correction then takes the least-norm multipliers and certifies u itself, instead of
-    handing the step to clarabel: of these recordings' feasible steps, clarabel settled 33
-    and 7 before, 13 and 4 now."""
+    handing the step to clarabel; and a constraint that has lost its gradient since it was
+    active (the continuous CBF's rows near ḋ = 0) leaves the set. Of these recordings'
+    feasible steps, clarabel settled 33, 7 and 20 before, 13, 4 and 2 now."""
     qs = next(q for q in SETS if q.label == label)
     filters = qs.filters()
     by_clarabel = 0

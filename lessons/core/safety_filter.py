@@ -33,12 +33,13 @@ Solving order, every step:
    guess is corrected up to three times, one constraint at a time (the most negative
    multiplier leaves, else the most violated constraint joins), then from the warm set again
    all at once on the Gram matrix of every constraint (negative multipliers leave, violated
-   constraints join: a primal-dual active-set iteration, up to eight guesses; once the count
-   of wrong constraints stops falling, only the lowest-numbered one changes side, the
-   Júdice–Pires safeguard against cycling; dependent constraints, whose Gram matrix is
-   singular, get nearly least-norm multipliers from a 1e-12 shift of its diagonal), each
-   final guess certified in full from u itself; then the H-projection of u_ref onto each
-   other violated row, kept if it lands in the box and meets every row.
+   constraints join: a primal-dual active-set iteration; once the count of wrong
+   constraints stops falling, only the lowest-numbered one changes side, the Júdice–Pires
+   safeguard against cycling; a constraint that has lost its gradient leaves, and dependent
+   constraints, whose Gram matrix is singular, get nearly least-norm multipliers from a
+   1e-12 shift of its diagonal; up to 16 guesses), each final guess certified in full from u
+   itself; then the H-projection of u_ref onto each other violated row, kept if it lands in
+   the box and meets every row.
 4. clarabel, on the dual of the QP restricted to a working set W of constraints (those u_ref
    violates, those active last time, those that stage 2's candidate violated):
    min ½λᵀGλ + (C_W u_ref - d_W)ᵀλ over λ >= 0, G = C_W H⁻¹ C_Wᵀ, Jacobi-scaled. It has |W|
@@ -129,7 +130,7 @@ from .shortcuts import Box, interval, interval_fallback, project_box, project_on
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
 _INFEASIBLE = object()  # marker: infeasibility proven
 _STAGE2_ROUNDS = 4  # active-set guesses (the warm one, then corrections) before clarabel
-_BATCH_ROUNDS = 8  # then all-at-once corrections (``_certify_batch``) before clarabel
+_BATCH_ROUNDS = 16  # then all-at-once corrections (``_certify_batch``) before clarabel
 _FALLBACK_ROUNDS = 32  # the same for the infeasible fallback, whose active sets are larger
 # (its exchanges turn single when they stop making progress, which takes more rounds)
 _PATIENCE = 2  # block exchanges without progress before single ones (``_certify_batch``)
@@ -151,6 +152,15 @@ def _within(g: list[float], d: np.ndarray, rel: float = FEAS_TOL) -> bool:
     if worst < -rel * (1.0 + abs(d_l[g.index(worst)])):
         return False
     return all(x >= -rel * (1.0 + abs(d_l[i])) for i, x in enumerate(g) if x < -rel)
+
+
+def _with_gradient(S: list[int], G_SS: np.ndarray) -> list[int]:
+    """The constraints of S whose gradient is not (numerically) zero, read from the diagonal
+    of their Gram matrix: one that has lost it (lesson 5's continuous CBF row near ḋ = 0, held
+    at the last step) makes the system singular and can carry no multiplier."""
+    diag = G_SS.diagonal().tolist()
+    floor = 1e-14 * max(diag)
+    return [i for i, g in zip(S, diag, strict=True) if g > floor]
 
 
 def _floats(x, shape: tuple[int, ...]) -> np.ndarray:
@@ -474,7 +484,11 @@ class SafetyFilter:
             gap_S = gap.take(S)
             _, neg, info = dposv(G, gap_S)  # -λ, by Cholesky (G is SPD unless S is dependent)
             if info:
-                return None
+                live = _with_gradient(S, G)
+                if len(live) == len(S):
+                    return None
+                S = live  # a constraint that lost its gradient since it was active leaves
+                continue
             vals = neg.tolist()  # -λ: λ >= 0 up to round-off, in plain floats
             top = max(vals)
             if not math.isfinite(top + sum(vals)):
@@ -586,7 +600,13 @@ class SafetyFilter:
             G_S = G.take(S, 1)
             G_SS = G_S.take(S, 0)
             _, neg, info = dposv(G_SS, gap.take(S))  # -λ
-            if info:  # dependent constraints (a degenerate vertex): the least-norm λ, nearly
+            if info:
+                live = _with_gradient(S, G_SS)
+                if len(live) < len(S):  # constraints without a gradient cannot be held
+                    S = live or [j for j, (x, g) in enumerate(zip(loose.tolist(), G.diagonal(
+                        ).tolist(), strict=True)) if x < 0.0 and g > 0.0]  # (or from u_ref)
+                    continue
+                # dependent constraints (a degenerate vertex): the least-norm λ, nearly
                 G_SS.flat[::len(S) + 1] += 1e-12 * G_SS.trace()  # (u is certified anyway)
                 _, neg, info = dposv(G_SS, gap.take(S))
                 if info:
