@@ -160,13 +160,13 @@ def test_an_edit_after_the_finished_run_changes_the_drawn_result(app):
     control = session.panels.controls["gamma"]
     slider = page.locator(f'[id="{_uuid(control.slider)}"] [role=slider]')
     camera_before = session.client.camera.wxyz.copy()
-    expected = control.ladder[min(control._index(gamma_before) + 4, len(control.ladder) - 1)]
+    start = control._index(gamma_before)
     slider.focus()
-    for _ in range(4):
+    for step in range(1, 5):  # four steps up the ladder, each press one step
         slider.press("ArrowRight")
-    # Four steps up the ladder; a slow page delivers them one by one, so wait for the last.
-    _wait(lambda: session.lesson.p["gamma"] == expected, timeout=30,
-          what="γ to change server-side")
+        expected = control.ladder[min(start + step, len(control.ladder) - 1)]
+        _wait(lambda expected=expected: session.lesson.p["gamma"] == expected, timeout=30,
+              what=f"γ to reach {expected} server-side")
     time.sleep(0.3)  # a camera echo from the browser would have arrived by now
     assert np.allclose(session.client.camera.wxyz, camera_before, atol=1e-6), \
         "arrow keys on the slider also rotated the camera"
