@@ -163,6 +163,13 @@ def _with_gradient(S: list[int], G_SS: np.ndarray) -> list[int]:
     return [i for i, g in zip(S, diag, strict=True) if g > floor]
 
 
+def _violated(loose: np.ndarray, G: np.ndarray) -> list[int]:
+    """The constraints u_ref violates (``loose`` = C u_ref - d + tol < 0) that have a gradient:
+    where an active-set correction starts again when it has nothing left to hold."""
+    return [j for j, (x, g) in enumerate(zip(loose.tolist(), G.diagonal().tolist(), strict=True))
+            if x < 0.0 and g > 0.0]
+
+
 def _floats(x, shape: tuple[int, ...]) -> np.ndarray:
     """x as a float array of this shape; a lesson's own arrays pass through unchanged."""
     if type(x) is np.ndarray and x.dtype == _F64 and x.shape == shape:
@@ -603,8 +610,7 @@ class SafetyFilter:
             if info:
                 live = _with_gradient(S, G_SS)
                 if len(live) < len(S):  # constraints without a gradient cannot be held
-                    S = live or [j for j, (x, g) in enumerate(zip(loose.tolist(), G.diagonal(
-                        ).tolist(), strict=True)) if x < 0.0 and g > 0.0]  # (or from u_ref)
+                    S = live or _violated(loose, G)
                     continue
                 # dependent constraints (a degenerate vertex): the least-norm λ, nearly
                 G_SS.flat[::len(S) + 1] += 1e-12 * G_SS.trace()  # (u is certified anyway)
@@ -626,8 +632,8 @@ class SafetyFilter:
                 best, strikes = wrong, 0
             else:
                 strikes += 1
-            if strikes <= _PATIENCE:  # (nothing left: from the constraints u_ref violates)
-                S = held + bad or [j for j, x in enumerate(loose.tolist()) if x < 0.0]
+            if strikes <= _PATIENCE:
+                S = held + bad or _violated(loose, G)
             else:  # one change: the lowest-numbered wrong constraint changes side
                 j = min(min(set(S) - set(held), default=len(loose)), min(bad, default=len(loose)))
                 S = [i for i in S if i != j] if j in S else S + [j]
