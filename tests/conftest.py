@@ -1,9 +1,21 @@
 """Test-wide settings: every CBF Lab process these tests start shares one throwaway cache folder
-(uploaded recordings, shared run results) instead of the user's ``~/.cache/cbf-lab``."""
+(uploaded recordings, shared run results) instead of the user's ``~/.cache/cbf-lab``; it is
+removed when the test session ends."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 
-os.environ.setdefault("CBF_LAB_CACHE", tempfile.mkdtemp(prefix="cbf-lab-test-cache-"))
+import pytest
+
+_OWN_CACHE = None if "CBF_LAB_CACHE" in os.environ else tempfile.mkdtemp(
+    prefix="cbf-lab-test-cache-")
+if _OWN_CACHE is not None:
+    os.environ["CBF_LAB_CACHE"] = _OWN_CACHE
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if _OWN_CACHE is not None:
+        shutil.rmtree(_OWN_CACHE, ignore_errors=True)

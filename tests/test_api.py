@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import re
 import subprocess
 import sys
@@ -432,6 +433,33 @@ def test_start_api_binds_localhost_by_default_and_stops():
     assert not api.thread.is_alive()
     with pytest.raises(httpx.TransportError):
         httpx.get(f"{api.url}/api/health", timeout=2)
+
+
+def test_the_spool_folder_lives_only_while_the_app_serves(tmp_path, monkeypatch):
+    """Run answers are spooled to a private folder: none for an app that never ran one, and
+    gone after shutdown, or at exit for an app that never shut down cleanly."""
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    create_app()  # built, never served (an OpenAPI export, a schema test)
+    assert list(tmp_path.iterdir()) == []
+    with TestClient(create_app(runner=JobRunner(processes=False))) as c:
+        assert c.post("/api/lessons/disk-2d/runs", json={"params": short("disk-2d")}
+                      ).status_code == 200
+        (spool,) = tmp_path.iterdir()
+        assert spool.name.startswith("cbf-lab-api-") and list(spool.iterdir()) == []
+    assert list(tmp_path.iterdir()) == []
+    # a process that exits without the server's shutdown (no lifespan, as a bare ASGI app)
+    code = ("import asyncio, httpx; from app.api import create_app; "
+            "from app.jobs import JobRunner; "
+            "app = create_app(runner=JobRunner(processes=False)); "
+            "t = httpx.ASGITransport(app=app); "
+            "c = httpx.AsyncClient(transport=t, base_url='http://127.0.0.1'); "
+            "r = asyncio.run(c.post('/api/lessons/disk-2d/runs', "
+            "json={'params': {'duration': 0.05}})); "
+            "import os; print(r.status_code, len(os.listdir(os.environ['TMPDIR'])))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, env={**os.environ, "TMPDIR": str(tmp_path)})
+    assert out.stdout.split() == ["200", "1"], out.stderr[-2000:]
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_start_api_on_a_taken_port_raises():

@@ -82,7 +82,10 @@ class ServerProcess:
     def __init__(self, cwd: Path) -> None:
         code = ("import time; from app.api import start_api; a = start_api(port=0); "
                 "print(a.port, flush=True); time.sleep(600)")
-        env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+        spool = cwd.parent / f"{cwd.name}-tmp"  # its temporary files, beside the folder
+        spool.mkdir(exist_ok=True)  # (``stop`` kills it: nothing of it cleans up)
+        env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1]),
+               "TMPDIR": str(spool)}
         self.proc = subprocess.Popen([sys.executable, "-c", code], cwd=cwd, env=env,
                                      stdout=subprocess.PIPE, text=True)
         self.url = f"http://127.0.0.1:{int(self.proc.stdout.readline())}"

@@ -15,6 +15,7 @@ import shutil
 import tempfile
 import threading
 import uuid
+import weakref
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
@@ -99,10 +100,24 @@ class Service:
     limits: Limits
     slots: Slots
     runner: jobs.JobRunner = field(default_factory=jobs.runner)
-    spool: str = field(default_factory=lambda: tempfile.mkdtemp(prefix="cbf-lab-api-"))
+    _spool: str | None = field(default=None, init=False, repr=False)
+    _cleanup: weakref.finalize | None = field(default=None, init=False, repr=False)
+
+    @property
+    def spool(self) -> str:
+        """The folder run answers are written to, made when the first run needs it: an app
+        that is built but never serves (its OpenAPI schema, a test) leaves nothing behind."""
+        if self._spool is None:
+            self._spool = tempfile.mkdtemp(prefix="cbf-lab-api-")
+            # removed at shutdown (``close``) or, if the server never shut down cleanly, at
+            # interpreter exit
+            self._cleanup = weakref.finalize(self, shutil.rmtree, self._spool, True)
+        return self._spool
 
     def close(self) -> None:
-        shutil.rmtree(self.spool, ignore_errors=True)
+        if self._cleanup is not None:
+            self._cleanup()
+        self._spool = self._cleanup = None
 
     # -- helpers -------------------------------------------------------------------------------
     def _steps(self, cls: type[Lesson], values: Mapping[str, Any]) -> int:
