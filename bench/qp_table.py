@@ -279,11 +279,12 @@ def print_table(sets: list[QPSet], refs=("quadprog", "daqp", "OSQP")) -> list[di
         if inf.any():
             fe = s["filter"]["t"]
             feas_hard = fe[hard] if hard.any() else fe[~inf]
-            ratio = np.median(fe[inf]) / np.median(feas_hard)
-            line = f"  infeasible median (filter) / its feasible hard median: {ratio:.2f}×"
+            cost = np.median(fe[inf])
+            line = (f"  infeasible median (filter) / its feasible hard median: "
+                    f"{cost / np.median(feas_hard):.2f}×")
             if "clarabel path" in s:  # what solving a feasible QP with clarabel costs
                 qp = np.median(s["clarabel path"]["t"][~inf])
-                line += f"; / a feasible QP through clarabel: {np.median(fe[inf]) / qp:.2f}×"
+                line += f"; / a feasible QP through clarabel: {cost / qp:.2f}×"
             print(line)
         stat = s["filter"]["status"]
         counts = {x: stat.count(x) for x in sorted(set(stat))}
