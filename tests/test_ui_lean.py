@@ -163,8 +163,8 @@ def test_a_paused_tab_receives_about_nothing():
         await tab.wait_for("Lesson")
         session = sessions_of(srv).wait_for_one()
         await tab.ready()  # through the bridge input, as the page script does
-        for _ in range(100):
-            if session.playback.playing:
+        for _ in range(100):  # the state element's update may still be on its way to the tab
+            if session.playback.playing and tab.state("data-started") == str(session.opened):
                 break
             await asyncio.sleep(0.05)
         assert session.playback.playing and tab.state("data-started") == str(session.opened)
