@@ -416,5 +416,6 @@ def test_a_tab_starts_playing_once_its_page_has_rendered(open_app):
     with session.lock:
         opened = session.opened
     assert page.locator(".cbf-text").first.get_attribute("data-open") == str(opened)
-    assert page.locator(".cbf-state").first.get_attribute("data-started") == str(opened)
+    started = lambda: page.locator(".cbf-state").first.get_attribute("data-started")  # noqa: E731
+    _wait(lambda: started() == str(opened), what="data-started to reach the page")
     assert "lesson=disk-2d" in page.url
