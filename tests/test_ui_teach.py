@@ -203,8 +203,9 @@ def _until(predicate, timeout: float = 30.0) -> None:
 
 def test_two_page_messages_in_quick_succession_are_both_acted_on_in_order(make_session):
     s = make_session("phase-plane", start_after=60.0)
+    booted = s.opened + 1  # the opening the boot makes (read now: the boot runs on a thread)
     _browser_edit(s, json.dumps({"n": 1, "kind": "boot", "query": "lesson=disk-2d&gamma=7"}))
-    _browser_edit(s, json.dumps({"n": 2, "kind": "ready", "open": str(s.opened + 1)}))
+    _browser_edit(s, json.dumps({"n": 2, "kind": "ready", "open": str(booted)}))
     _until(lambda: s.lesson.id == "disk-2d" and not s.playback.waiting)
     assert s.lesson.p["gamma"] == 7.0 and s.bridge.ignored == 0
 
