@@ -157,6 +157,14 @@ def test_refused_value_notifies_and_reverts_the_control(make_session):
     assert s.client.notes and "gamma" in s.client.notes[-1][0]
 
 
+def _wait_for(predicate, timeout: float = 20.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
 def _browser_edit(handle, value) -> None:
     """What viser does for a value typed in the browser: store it, run the callbacks with a
     client set (Python assignments run them with client=None)."""
@@ -171,7 +179,7 @@ def test_typed_numbers_wait_for_a_pause_instead_of_refusing_keystrokes(make_sess
     _browser_edit(box, 0.0)  # "0" on the way to "0.5": below the minimum 0.01
     _browser_edit(box, 0.5)
     assert s.lesson.p["gamma"] == 1.0  # nothing applied while typing
-    time.sleep(0.9)
+    _wait_for(lambda: s.lesson.p["gamma"] != 1.0, what="the typed value, after the pause")
     assert s.lesson.p["gamma"] == 0.5
     assert not s.client.notes
 
@@ -181,11 +189,13 @@ def test_malformed_vector_text_is_refused_after_the_pause(make_session):
     control = next(c for c in s.panels.controls.values()
                    if c.param.kind == "vector" and c.param.size > 3)
     before = s.lesson.p[control.param.name]
+    shown = ", ".join(f"{v:g}" for v in before)
     _browser_edit(control.handle, "1, 0")
-    time.sleep(0.9)
+    # the refusal is noted, then the box is put back (on the pause's timer thread)
+    _wait_for(lambda: s.client.notes and control.handle.value == shown,
+              what="the refusal and the revert, after the pause")
     assert s.lesson.p[control.param.name] == before
-    assert s.client.notes and control.param.name in s.client.notes[-1][0]
-    assert control.handle.value == ", ".join(f"{v:g}" for v in before)  # reverted
+    assert control.param.name in s.client.notes[-1][0]
 
 
 def test_drag_writes_clamped_parameter_and_gizmo_follows_reset(make_session):
@@ -316,7 +326,8 @@ class BrokenDisk(Disk2D):
 def test_a_failing_lesson_is_contained_in_its_session(make_session):
     bad = make_session("broken", registry={"broken": BrokenDisk}, start_loop=True)
     good = make_session("disk-2d", start_loop=True)
-    time.sleep(0.4)
+    _wait_for(lambda: bad.notifier.errors and good.lesson.k > 5, what="both sessions' frames")
+    time.sleep(0.3)  # more frames, for a second report of the same failure to show
     assert bad.notifier.errors and isinstance(bad.notifier.errors[0], RuntimeError)
     assert not bad.playback.playing and bad.alive
     assert bad.client.notes and "lesson bug" in bad.client.notes[0][1]
@@ -499,14 +510,6 @@ def test_dashes_and_fan_geometry():
 
 
 # -- comparison signal, XY plots, live terms -----------------------------------------------------
-def _wait_for(predicate, timeout: float = 20.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
-
-
 def test_comparison_signal_plot_has_one_series_per_value_in_trail_colors(make_session):
     s = make_session("disk-2d")
     run_frames(s, 10)
