@@ -140,6 +140,21 @@ def _changed_share(a: bytes, b: bytes) -> float:
     return float((np.abs(x - y).sum(axis=2) > 30).mean())
 
 
+def _until_changed(page, clip: dict, reference: bytes, share: float, what: str,
+                   timeout: float = 15.0) -> bytes:
+    """Screenshots of ``clip`` until more than ``share`` of its pixels differ from
+    ``reference`` (a change sent to the page is painted a few frames later); the last one.
+    Fails with ``what`` if the picture never changes that much."""
+    deadline = time.monotonic() + timeout
+    while True:
+        shot = page.screenshot(clip=clip)
+        if _changed_share(reference, shot) > share:
+            return shot
+        if time.monotonic() > deadline:
+            raise AssertionError(what)
+        time.sleep(0.2)
+
+
 def test_an_edit_after_the_finished_run_changes_the_drawn_result(app):
     page, session = app
     title = lessons.REGISTRY["disk-2d"].title
@@ -177,10 +192,8 @@ def test_an_edit_after_the_finished_run_changes_the_drawn_result(app):
     # The finished run is recomputed with the new γ at once: no Play needed.
     _wait(lambda: session.lesson.done and session.playback.seeking is None,
           what="the recomputed run")
-    time.sleep(0.8)  # its last chart push reaches the browser
-    after = chart.screenshot()
     assert session.lesson.p["gamma"] == gamma_after and gamma_after > gamma_before
-    assert after != before, "the barrier plot did not follow the edit"
+    _wait(lambda: chart.screenshot() != before, what="the barrier plot to follow the edit")
     assert page.get_by_role("button", name="Play again").is_visible()  # still finished
     _save(page, "browser-disk-2d.png")
     assert not session.notifier.errors
@@ -230,10 +243,8 @@ def test_a_drag_after_the_run_gives_a_path_that_avoids_the_moved_sphere(open_app
     box = _scene_box(page)
     with_robot = page.screenshot(clip=box)
     robot.base.visible = False
-    time.sleep(0.6)
-    without = page.screenshot(clip=box)
+    _until_changed(page, box, with_robot, 0.02, "the robot is not visible")
     robot.base.visible = True
-    assert _changed_share(with_robot, without) > 0.02, "the robot is not visible"
 
     # Grab the lower half of the obstacle sphere (the gizmo's arrows point up and away) and
     # drag it: the node drag moves it in the camera plane, the lesson gets the new center.
@@ -325,18 +336,26 @@ def _pixel(png: bytes, x: float, y: float, r: int = 2) -> np.ndarray:
     return np.median(img[yi - r:yi + r + 1, xi - r:xi + r + 1].reshape(-1, 3), axis=0)
 
 
-def _wrist_pixel(page, session) -> np.ndarray:
-    """The colour of the wrist sphere on screen, at a point of it away from the obstacle."""
+def _wrist_pixel(page, session, painted, what: str, timeout: float = 15.0) -> np.ndarray:
+    """The colour of the wrist sphere on screen, at a point of it away from the obstacle,
+    once ``painted(colour)`` holds (the frame reaches the browser and is painted a few
+    frames later); fails with ``what`` and the last colour if it never does."""
     with session.lock:
         session.redraw()
         p_w = np.asarray(session.lesson.p_wrist, float)
         p_o = np.asarray(session.lesson.p["obstacle"], float)
         r_w = session.lesson.p["wrist_radius"]
     away = (p_w - p_o) / np.linalg.norm(p_w - p_o)
-    time.sleep(0.8)  # the frame reaches the browser and is painted
     box = _scene_box(page)
     x, y = _project(session.client.camera, p_w + 0.75 * r_w * away, box)
-    return _pixel(page.screenshot(clip=box), x - box["x"], y - box["y"])
+    deadline = time.monotonic() + timeout
+    while True:
+        colour = _pixel(page.screenshot(clip=box), x - box["x"], y - box["y"])
+        if painted(colour):
+            return colour
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what}: {colour}")
+        time.sleep(0.2)
 
 
 def test_the_wrist_sphere_turns_red_in_3d_while_it_collides(open_app):
@@ -352,14 +371,13 @@ def test_the_wrist_sphere_turns_red_in_3d_while_it_collides(open_app):
         assert h.min() < 0
         session.seek(float(session.lesson.history["t"][int(np.argmin(h))]))
     _wait(lambda: session.playback.seeking is None, what="the seek to the deepest point")
-    red = _wrist_pixel(page, session)
+    _wrist_pixel(page, session, lambda c: c[0] > c[1] + 40,
+                 "the colliding wrist sphere is not red on screen")
     _save(page, "browser-puma-collision.png")
     with session.lock:
         session.seek(0.0)
     _wait(lambda: session.playback.seeking is None, what="the seek to the start")
-    green = _wrist_pixel(page, session)
-    assert red[0] > red[1] + 40, f"the colliding wrist sphere is not red on screen: {red}"
-    assert green[1] > green[0] + 10, f"the clear wrist sphere is not green: {green}"
+    _wrist_pixel(page, session, lambda c: c[1] > c[0] + 10, "the clear wrist sphere is not green")
     assert page.get_by_text("h < 0: collision").count() == 0  # the mark went with it
 
 
@@ -379,14 +397,10 @@ def test_lesson_5_shows_the_person_carrying_the_box(open_app):
     scene = _scene_box(page)
     shown = page.screenshot(clip=scene)
     box.visible = False
-    time.sleep(0.8)
-    no_box = page.screenshot(clip=scene)
+    no_box = _until_changed(page, scene, shown, 0.002, "the box is not visible")
     person.visible = False
-    time.sleep(0.8)
-    nobody = page.screenshot(clip=scene)
+    _until_changed(page, scene, no_box, 0.01, "the person is not visible")
     person.visible = box.visible = True
-    assert _changed_share(shown, no_box) > 0.002, "the box is not visible"
-    assert _changed_share(no_box, nobody) > 0.01, "the person is not visible"
     time.sleep(0.8)
     _save(page, "browser-human-replay-person.png")
     assert not session.notifier.errors
