@@ -50,12 +50,18 @@ def test_a_server_path_as_recording_reads_nothing(server):
         await tab.wait_for(label, timeout=30)
         for path in ("/etc/passwd", "/proc/self/environ", "../../../etc/passwd", "~root"):
             await tab.set(label, path)
-        await asyncio.sleep(1.0)
         # read the session while the tab is connected: a closed tab's session is gone
         session = await asyncio.to_thread(sessions_of(s).wait_for_one, 30.0)
-        with session.lock:
-            seen = (session.lesson.id, session.lesson.p["recording"],
-                    list(session.notifier.notifications))
+        deadline = time.monotonic() + 15.0  # typed text is applied after a pause in typing
+        while True:
+            with session.lock:
+                seen = (session.lesson.id, session.lesson.p["recording"],
+                        list(session.notifier.notifications))
+            if any("not a known recording" in f"{t} {b}" for t, b in seen[2]):
+                break
+            if time.monotonic() > deadline:
+                break  # the assertions below say what is missing
+            await asyncio.sleep(0.1)
         await tab.close()
         return tab, seen
 
