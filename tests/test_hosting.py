@@ -260,9 +260,20 @@ def _processes_and_ports(c: Running) -> tuple[list[int], set[int]]:
 
 
 def _assert_nothing_left(tree: list[int], ports: set[int], public: int) -> None:
-    assert procs.wait_gone(tree, 15) == []
+    left = procs.wait_gone(tree, 15)
+    assert left == [], [_described(p) for p in left]
     assert not [p for p in ports if _listening(p)], ports
     procs.check_bindable("127.0.0.1", public)  # raises if anything still holds it
+
+
+def _described(pid: int) -> str:
+    """A process as a failure message names it: pid, state, command line."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return f"{pid} (gone)"
+    return f"{pid} {state} {cmd.strip()[:200]}"
 
 
 def _listening(port: int) -> bool:
