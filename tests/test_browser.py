@@ -24,6 +24,7 @@ import lessons
 from app.ui.scene.renderer import ROOT
 from app.ui.server import build_server, sessions_of, stop_server
 from lessons.energy_cbf import EnergyCBF
+from tests.waiting import wait_until as _wait
 
 pytestmark = pytest.mark.browser
 
@@ -78,14 +79,6 @@ def open_app(browser):
 @pytest.fixture
 def app(open_app):
     return open_app()
-
-
-def _wait(predicate, timeout: float = 15.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
 
 
 def _uuid(handle) -> str:

@@ -33,6 +33,7 @@ from bench.classroom import Pupil, labels_for, ui_workers
 from bench.viser_client import SUBPROTOCOL
 from lessons.phase_plane import PhasePlane
 from tests.needs import missing
+from tests.waiting import wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN_S = 60.0  # long enough that no tab's run ends during a test
@@ -196,24 +197,17 @@ def test_a_page_whose_worker_dies_comes_back_on_a_live_one(a_class):
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 900})
             page.goto(f"{c.origin}/?lesson=disk-2d")
-            _wait_for(lambda: sim_time(page) > 0.2, 60, "the page to run")
+            wait_until(lambda: sim_time(page) > 0.2, 60, "the page to run")
             shown = page.evaluate(title)
             busy = [(pid, port) for pid, port in c.workers().items()
                     if procs.established(pid, port) > 0]
             assert len(busy) == 1, busy  # the page's one websocket
             os.kill(busy[0][0], signal.SIGKILL)
-            _wait_for(lambda: sim_time(page) < 0.2, 30, "the page to reconnect")
-            _wait_for(lambda: sim_time(page) > 0.5, 60, "the page to run again")
+            wait_until(lambda: sim_time(page) < 0.2, 30, "the page to reconnect")
+            wait_until(lambda: sim_time(page) > 0.5, 60, "the page to run again")
             assert shown and page.evaluate(title) == shown
         finally:
             browser.close()
-
-
-def _wait_for(cond, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.1)
 
 
 async def _handshake(url: str, origin: str | None) -> int:

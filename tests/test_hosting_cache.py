@@ -18,6 +18,7 @@ from app.ui.jobs.tab_jobs import TabJobs
 from lessons.core.lesson import Comparison
 from lessons.disk_2d import Disk2D
 from lessons.phase_plane import PhasePlane
+from tests.waiting import wait_until
 
 
 def test_equal_questions_share_a_key_and_different_ones_do_not():
@@ -156,12 +157,13 @@ def test_a_lesson_opened_in_many_tabs_runs_its_comparison_once(monkeypatch):
     try:
         for t in tabs:
             t.request_comparison(lesson)
-        _wait(lambda: all(t.comparison is not None for t in tabs), 120)
+        wait_until(lambda: all(t.comparison is not None for t in tabs), 120,
+                   "every tab's comparison")
         assert submitted == [jobs.lesson_comparison]
         late = TabJobs(lock, on_result=lambda: None, on_error=lambda *_: None)
         tabs.append(late)
         late.request_comparison(Disk2D(duration=0.8765))
-        _wait(lambda: late.comparison is not None, 30)
+        wait_until(lambda: late.comparison is not None, 30, "the late tab's comparison")
         assert submitted == [jobs.lesson_comparison]  # from the cache: no second job
         first, last = tabs[0].comparison, late.comparison
         assert [c.value for c in first] == [c.value for c in last]
@@ -184,13 +186,6 @@ def test_one_tab_giving_up_does_not_cancel_the_others():
     only = jobs._InFlight(lonely).follow()
     only.cancel()
     assert lonely.cancelled()  # nobody waits: the job that never started is dropped
-
-
-def _wait(cond, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < deadline, "timed out"
-        time.sleep(0.05)
 
 
 def test_a_result_the_cache_cannot_store_is_still_the_answer():

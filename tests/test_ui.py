@@ -52,6 +52,7 @@ from lessons.disk_2d import Disk2D
 from lessons.energy_cbf import MODE_COLORS, EnergyCBF
 from lessons.robots.cobot import ur5_package_root, ur5_urdf_path
 from lessons.robots.puma560 import URDF_PATH as PUMA_URDF
+from tests.waiting import wait_until
 
 FRAME = 1 / 30
 ERD = Path(__file__).resolve().parents[1] / (
@@ -157,14 +158,6 @@ def test_refused_value_notifies_and_reverts_the_control(make_session):
     assert s.client.notes and "gamma" in s.client.notes[-1][0]
 
 
-def _wait_for(predicate, timeout: float = 20.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
-
-
 def _browser_edit(handle, value) -> None:
     """What viser does for a value typed in the browser: store it, run the callbacks with a
     client set (Python assignments run them with client=None)."""
@@ -179,7 +172,7 @@ def test_typed_numbers_wait_for_a_pause_instead_of_refusing_keystrokes(make_sess
     _browser_edit(box, 0.0)  # "0" on the way to "0.5": below the minimum 0.01
     _browser_edit(box, 0.5)
     assert s.lesson.p["gamma"] == 1.0  # nothing applied while typing
-    _wait_for(lambda: s.lesson.p["gamma"] != 1.0, what="the typed value, after the pause")
+    wait_until(lambda: s.lesson.p["gamma"] != 1.0, what="the typed value, after the pause")
     assert s.lesson.p["gamma"] == 0.5
     assert not s.client.notes
 
@@ -192,8 +185,8 @@ def test_malformed_vector_text_is_refused_after_the_pause(make_session):
     shown = ", ".join(f"{v:g}" for v in before)
     _browser_edit(control.handle, "1, 0")
     # the refusal is noted, then the box is put back (on the pause's timer thread)
-    _wait_for(lambda: s.client.notes and control.handle.value == shown,
-              what="the refusal and the revert, after the pause")
+    wait_until(lambda: s.client.notes and control.handle.value == shown,
+               what="the refusal and the revert, after the pause")
     assert s.lesson.p[control.param.name] == before
     assert control.param.name in s.client.notes[-1][0]
 
@@ -326,7 +319,7 @@ class BrokenDisk(Disk2D):
 def test_a_failing_lesson_is_contained_in_its_session(make_session):
     bad = make_session("broken", registry={"broken": BrokenDisk}, start_loop=True)
     good = make_session("disk-2d", start_loop=True)
-    _wait_for(lambda: bad.notifier.errors and good.lesson.k > 5, what="both sessions' frames")
+    wait_until(lambda: bad.notifier.errors and good.lesson.k > 5, what="both sessions' frames")
     time.sleep(0.3)  # more frames, for a second report of the same failure to show
     assert bad.notifier.errors and isinstance(bad.notifier.errors[0], RuntimeError)
     assert not bad.playback.playing and bad.alive
@@ -513,7 +506,7 @@ def test_dashes_and_fan_geometry():
 def test_comparison_signal_plot_has_one_series_per_value_in_trail_colors(make_session):
     s = make_session("disk-2d")
     run_frames(s, 10)
-    _wait_for(lambda: s.jobs.comparison is not None, what="the comparison runs")
+    wait_until(lambda: s.jobs.comparison is not None, timeout=20, what="the comparison runs")
     s.redraw()
     plot = s.panels.compare_plot.handle
     values = Disk2D.compare_values
@@ -587,7 +580,7 @@ def test_sweep_finds_where_the_kinematic_filter_breaks(make_session, monkeypatch
     assert s.start_sweep()
     assert panel.running and panel.button.disabled and panel.progress.visible
     assert not s.start_sweep()  # one at a time
-    _wait_for(lambda: not panel.running, timeout=60, what="the sweep")
+    wait_until(lambda: not panel.running, timeout=60, what="the sweep")
     assert not s.notifier.errors
     curves = panel.result.curves
     assert set(curves) == set(EnergyCBF.sweep_variants)

@@ -6,25 +6,18 @@ from __future__ import annotations
 
 import json
 import re
-import time
 
 from app.ui.bridge import link_query, read_query
 from lessons.core.params import Param, ParamSet
 from lessons.study import GUIDES
 from tests.test_ui import make_session  # noqa: F401 - the fixture
+from tests.waiting import wait_until
 
 assert make_session
 
 
 def _boot(query: str) -> str:
     return json.dumps({"kind": "boot", "query": query, "width": 1280, "height": 800})
-
-
-def _wait(predicate, timeout: float = 90.0) -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.05)
 
 
 def _query_of(session) -> str:
@@ -52,20 +45,20 @@ def test_an_exercise_checked_right_then_wrong_and_the_progress_kept_and_reset(ma
     assert s.check_exercise("form", right)
     assert "Checking" in panel.results["form"].content
     assert not s.check_exercise("form", right)  # one check per exercise at a time
-    _wait(lambda: s.study.progress.get("disk-2d", "form") is not None)
+    wait_until(lambda: s.study.progress.get("disk-2d", "form") is not None, 90, "the answer")
     assert "Right" in panel.results["form"].content and "closest distance" in \
         panel.results["form"].content
     assert 'data-right="1" data-total="2"' in panel.summary.content
 
     assert s.check_exercise("form", wrong)
-    _wait(lambda: s.study.progress.get("disk-2d", "form")[0] == wrong)
+    wait_until(lambda: s.study.progress.get("disk-2d", "form")[0] == wrong, 90, "the new answer")
     assert "Not quite" in panel.results["form"].content and right in \
         panel.results["form"].content
     assert 'data-right="0"' in panel.summary.content
 
     gamma = GUIDES["disk-2d"].exercise("gamma")
     assert s.check_exercise("gamma", gamma.check(gamma.choices[0]).answer)
-    _wait(lambda: s.study.progress.get("disk-2d", "gamma") is not None)
+    wait_until(lambda: s.study.progress.get("disk-2d", "gamma") is not None, 90, "the γ check")
     s.open_lesson("phase-plane")
     s.open_lesson("disk-2d")  # the verdicts belong to the tab, not to the panel
     assert "Right" in s.panels.study.results["gamma"].content
@@ -129,7 +122,7 @@ def test_export_replay_sends_one_offline_html_file(make_session):
     s.apply({"duration": 0.5})
     assert s.export_replay()
     assert not s.export_replay()  # one at a time
-    _wait(lambda: s.client.downloads)
+    wait_until(lambda: s.client.downloads, 90, "the download")
     name, data = s.client.downloads[-1]
     assert name == "disk-2d-replay.html"
     page = data.decode()

@@ -19,6 +19,7 @@ from app.ui.scene.robot import GHOST_INFLATE
 from lessons.core.scene import ALARM, Box, Group, Rod, carried_box
 from lessons.disk_2d import Disk2D
 from tests.test_ui import FRAME, make_session, run_frames  # noqa: F401 - the fixture
+from tests.waiting import wait_until
 
 assert make_session
 
@@ -179,7 +180,7 @@ def test_malformed_bridge_messages_are_ignored(text):
 def test_a_malformed_message_from_the_page_changes_nothing(make_session):
     s = make_session("disk-2d", start_after=60.0)
     _browser_edit(s, '{"kind": "ready", "open": 1, "oops": [')
-    _until(lambda: s.bridge.ignored == 1)
+    wait_until(lambda: s.bridge.ignored == 1, timeout=30, what="the message to be ignored")
     assert s.playback.waiting and not s.notifier.errors
     assert query_lesson("lesson=disk-2d", ["disk-2d"]) == "disk-2d"
     assert query_lesson("lesson=nope&lesson=disk-2d", ["disk-2d"]) is None
@@ -194,19 +195,13 @@ def _browser_edit(session, text: str) -> None:
         asyncio.run(cb(SimpleNamespace(client=object(), client_id=1, target=handle)))
 
 
-def _until(predicate, timeout: float = 30.0) -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.02)
-
-
 def test_two_page_messages_in_quick_succession_are_both_acted_on_in_order(make_session):
     s = make_session("phase-plane", start_after=60.0)
     booted = s.opened + 1  # the opening the boot makes (read now: the boot runs on a thread)
     _browser_edit(s, json.dumps({"n": 1, "kind": "boot", "query": "lesson=disk-2d&gamma=7"}))
     _browser_edit(s, json.dumps({"n": 2, "kind": "ready", "open": str(booted)}))
-    _until(lambda: s.lesson.id == "disk-2d" and not s.playback.waiting)
+    wait_until(lambda: s.lesson.id == "disk-2d" and not s.playback.waiting, timeout=30,
+               what="the linked lesson to start")
     assert s.lesson.p["gamma"] == 7.0 and s.bridge.ignored == 0
 
 
