@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -473,6 +474,21 @@ def test_tally_restarts_with_a_new_history():
     tally.update(_history(4, set()))
     assert tally.bad_count == 0 and tally.n == 4
     assert "infeasible <b>0</b>" in status_html(tally)
+
+
+def test_the_status_counts_every_step_even_when_the_charts_were_not_due(make_session):
+    """The read-outs and the charts have their own clocks: at a run's end the text can be
+    due while the charts are not, and the text is not sent again for the same run. The
+    counts it shows must still be those of every step taken."""
+    s = make_session("disk-2d")
+    with s.lock:
+        s.frames.draw(s.lesson, s.playback, s.panels, None, force=True)  # both sent now
+        s.lesson.run()
+        s.panels.show_text(s.lesson, s.view.legend)  # the text's turn, not the charts'
+    counts = Counter(s.lesson.history.status)
+    assert sum(counts.values()) == s.lesson.n_steps
+    assert f"shortcut <b>{counts['shortcut']}</b>" in s.shell.status.content
+    assert f"solved <b>{counts['solved']}</b>" in s.shell.status.content
 
 
 def test_equation_html_shows_terms_and_active_rows():

@@ -164,6 +164,7 @@ class LessonPanels:
         if summary or self._metrics is None:
             self._metrics = lesson.metrics()
             self.metrics.content = metrics_html(self._metrics, stale)
+        self.tally.update(lesson.history)  # the charts' clock may not have run since the last step
         self._shell.show_status(self.tally)
         self.equations.content = equation_html(lesson.live.rows, lesson.live.result,
                                                self._metrics.get("filter_us_median"))
