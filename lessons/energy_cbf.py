@@ -66,10 +66,12 @@ Here the filter runs every 1 ms and holds its command for the whole step, as eve
 controller does, and the row is exact only at the instant it was evaluated. How much the step
 loses depends on how fast $h_D$ changes within it: it grows with $\gamma\,\mathrm{d}t$ and as
 $\gamma_e$ shrinks (the kinetic term is then a larger share of $h_D$, and braking near the
-obstacle is abrupt). With the article's $\gamma_e = 1500$ the wrist stays clear up to
-$\gamma = 50$ and dips a fraction of a millimetre at a few hundred; with $\gamma_e = 300$ it
-enters by most of a millimetre already at $\gamma = 5$. A smaller $\mathrm{d}t$ shrinks every
-dip: it is the sampling, not the physics.
+obstacle is abrupt). With the article's $\gamma_e = 1500$ and $\mathrm{d}t$ = 1 ms the wrist
+stays clear up to $\gamma = 50$ and dips about a hundredth of a millimetre at a few hundred,
+inside the lesson's tolerance; with $\gamma_e = 300$ it enters by about half a millimetre
+already at $\gamma = 5$; with $\mathrm{d}t$ = 5 ms and $\gamma = 200$ ($\gamma\,\mathrm{d}t = 1$)
+it enters by 0.16 mm. A smaller $\mathrm{d}t$ shrinks every dip: it is the sampling, not the
+physics.
 
 **The discrete condition** asks the next step itself to stay safe:
 $h_D(x_{k+1}) \ge (1 - \lambda)\,h_D(x_k)$ with $\lambda = \min(\gamma\,\mathrm{d}t, 1)$. The next
@@ -85,7 +87,7 @@ side, $\tfrac12\lVert y\rVert^2 \le s$ is the same as
 $\lVert (y,\, s - \tfrac12) \rVert \le s + \tfrac12$, a second-order cone. The filter solves
 it with clarabel's cone beside the input box. It costs a model of the next step (the inertia,
 the nonlinear torques and the factor of $D$) and a cone instead of a half-plane, and it holds for
-every $\gamma$ up to 2000 to within a hundredth of a millimetre.
+every $\gamma$ up to 2000: the wrist sphere never touches the obstacle.
 
 **Try it.** The solid robot runs the selected mode; the translucent ghosts run the other two on
 the same scene (grey: no filter, red: kinematic, green: energy). Raise $\gamma$ until the red

@@ -62,6 +62,50 @@ def test_replay_answers_are_what_the_texts_claim(key):
     assert check(lesson_id, exercise_id, EXPECTED[key]).correct
 
 
+def _every_exercise(cheap: bool) -> list[tuple[str, str]]:
+    return [(lid, e.id) for lid, g in GUIDES.items() for e in g.exercises
+            if (lid != "human-replay") == cheap]
+
+
+def _any_prediction(exercise) -> object:
+    return exercise.choices[0] if exercise.kind == "choice" else exercise.high
+
+
+def _assert_decided_with_margin(lesson_id: str, exercise_id: str) -> None:
+    exercise = GUIDES[lesson_id].exercise(exercise_id)
+    outcome = exercise.check(_any_prediction(exercise))
+    assert outcome.margins, f"{lesson_id}/{exercise_id} reports no deciding quantity"
+    weak = [m.describe() for m in outcome.margins if not m.clear]
+    assert not weak, f"{lesson_id}/{exercise_id} is decided by a hair: {weak}"
+
+
+@pytest.mark.parametrize("key", _every_exercise(cheap=True))
+def test_every_exercise_is_decided_with_margin(key):
+    """A verdict 3 tolerances past its edge (a hold: dipping at most a third of it), a
+    comparison or band 20 % from its boundary: a library's round-off cannot flip the grade."""
+    _assert_decided_with_margin(*key)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", _every_exercise(cheap=False))
+def test_every_replay_exercise_is_decided_with_margin(key):
+    _assert_decided_with_margin(*key)
+
+
+def test_a_verdict_by_a_hair_is_refused():
+    """The margin itself can fail: lesson 4's old exercise (γ = 200 at dt = 1 ms) sat 0.008 mm
+    from its edge, and a close comparison sits within 20 %."""
+    from lessons.core.verdict import compared
+    from lessons.energy_cbf import EnergyCBF
+
+    tol = EnergyCBF.tolerance
+    assert not tol.margin(-0.012, "continuous, γ = 200").clear  # dips 0.6 of the tolerance
+    assert not tol.margin(-0.03, "continuous").clear  # beyond the edge by half a tolerance
+    assert tol.margin(-0.1623, "continuous, dt = 5 ms").clear
+    assert tol.margin(0.008, "discrete").clear and tol.margin(-0.005, "dips a quarter").clear
+    assert not compared(1.0, 0.9, "close").clear and compared(1.0, 0.7, "apart").clear
+
+
 def test_the_continuous_condition_breaks_from_50_ms():
     """Lesson 6's claim: below 50 ms the continuous condition holds at the defaults, from 50 ms
     on the cart goes through the wall."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.verdict import against
 from ..energy_cbf import EnergyCBF
 from ..puma_wrist import PumaWrist
 from .model import (
@@ -13,6 +14,7 @@ from .model import (
     Notice,
     Outcome,
     band,
+    band_margin,
     choice,
     first_failure,
     table,
@@ -30,20 +32,25 @@ def _wrist_gap(prediction: str) -> Outcome:
     return choice(prediction, band(gap),
                   f"At γ = 50 the smallest gap between the spheres is {gap:.3g} mm (at γ = 5 "
                   "it is 3.2 mm): the filter lets the wrist approach faster, and the gap decays "
-                  "like e^(−γt) once the barrier row is active.")
+                  "like e^(−γt) once the barrier row is active.",
+                  band_margin(gap, "smallest gap at γ = 50 [mm]"))
+
+
+CHANGED = 1e-6  # rad/s: a joint whose command moved by more than this was changed
 
 
 def _joints_changed(prediction: str) -> Outcome:
     lesson = PumaWrist()
     lesson.run()
     h = lesson.history
-    changed = [j for j in range(1, 7)
-               if float(np.max(np.abs(h[f"u{j}"] - h[f"qdot_des{j}"]))) > 1e-6]
-    truth = {(1,): "joint 1 only", (1, 2, 3): "joints 1–3"}.get(tuple(changed), "all six")
     rows = [(j, float(np.max(np.abs(h[f"u{j}"] - h[f"qdot_des{j}"])))) for j in range(1, 7)]
+    changed = [j for j, change in rows if change > CHANGED]
+    truth = {(1,): "joint 1 only", (1, 2, 3): "joints 1–3"}.get(tuple(changed), "all six")
     return choice(prediction, truth, table(rows, ("joint", "largest |u − q̇_des| [rad/s]"))
                   + "\n\nThe wrist center does not move with joints 4–6, so their columns of "
-                  "J_h are zero and the filter cannot use them (Fig. 7 plots joints 1–3).")
+                  "J_h are zero and the filter cannot use them (Fig. 7 plots joints 1–3).",
+                  *(against(change, CHANGED, f"joint {j}'s largest change [rad/s]")
+                    for j, change in rows))
 
 
 PUMA_WRIST = Guide(
@@ -81,7 +88,7 @@ def _kinematic_breaks(prediction: float) -> Outcome:
     gaps = [_gap_min("kinematic", g) for g in SWEEP]
     rows = [(g, gap, "collides" if TOLERANCE.violated(gap) else "clear")
             for g, gap in zip(SWEEP, gaps, strict=True)]
-    return first_failure(prediction, SWEEP, [TOLERANCE.violated(g) for g in gaps], "1/s",
+    return first_failure(prediction, SWEEP, gaps, TOLERANCE, "1/s",
                          table(rows, ("γ [1/s]", "smallest gap [mm]", "wrist sphere")))
 
 
@@ -91,21 +98,42 @@ def _energy_holds(prediction: str) -> Outcome:
     return choice(prediction, truth, table([(20.0, gap)], ("γ [1/s]", "smallest gap [mm]"))
                   + "\n\nThe energy barrier h_D = −½q̇ᵀDq̇ + γ_e h builds the arm's kinetic "
                   "energy into the safe set, and its condition is written for the torque law "
-                  "the arm really runs.")
+                  "the arm really runs.", TOLERANCE.margin(gap, "smallest gap at γ = 20 [mm]"))
 
 
 CONDITION_CHOICES = ("both", "only the discrete one", "only the continuous one", "neither")
 
 
+# The scene of the condition exercise: γ·dt = 1, where holding a command for a whole step
+# matters most (at the default dt = 1 ms the continuous condition's dips stay within the
+# tolerance for every γ, too close to its edge to ask about).
+CONDITION_SCENE = {"gamma": 200.0, "dt": 0.005}
+CONDITION_EXPLAINED = {
+    "only the discrete one": "The continuous condition constrains ḣ_D at the instant the "
+    "command is chosen; the command is then held for the whole step while the arm moves on, "
+    "and at γ·dt = 1 that step is long enough to carry the wrist into the obstacle. The "
+    "discrete condition constrains the state the step itself reaches, so nothing between two "
+    "decisions escapes it.",
+    "both": "Both stay clear: the steps are short enough here that the instant the "
+    "continuous condition looks at speaks for the whole step.",
+    "only the continuous one": "The discrete condition's one-step model of the arm (D and h "
+    "linearised over the step) erred more than the held command of the continuous one.",
+    "neither": "Both leak: the step is too long even for the discrete condition's "
+    "linearised one-step model.",
+}
+
+
 def _condition_holds(prediction: str) -> Outcome:
-    rows = [(c, _gap_min("energy", 200.0, condition=c)) for c in ("continuous", "discrete")]
+    rows = [(c, _gap_min("energy", **CONDITION_SCENE, condition=c))
+            for c in ("continuous", "discrete")]
     ok = [not TOLERANCE.violated(gap) for _, gap in rows]
     truth = CONDITION_CHOICES[{(True, True): 0, (False, True): 1, (True, False): 2,
                                (False, False): 3}[(ok[0], ok[1])]]
     return choice(prediction, truth, table(rows, ("condition", "smallest gap [mm]"))
-                  + f"\n\nA collision is an overlap beyond {TOLERANCE.value:g} mm. At γ·dt = "
-                  "0.2 the command held for the whole 1 ms step overshoots what the continuous "
-                  "condition allowed at its start; the discrete one bounds the step itself.")
+                  + f"\n\nA collision is an overlap beyond {TOLERANCE.value:g} mm. "
+                  + CONDITION_EXPLAINED[truth],
+                  *(TOLERANCE.margin(gap, f"smallest gap, {c} condition [mm]")
+                    for c, gap in rows))
 
 
 ENERGY_CBF = Guide(
@@ -126,8 +154,9 @@ ENERGY_CBF = Guide(
         Exercise("energy", "Switch to the energy CBF and use γ = 20, four times the value at "
                  "which the kinematic filter fails. Does the wrist stay clear?", "Fig. 9",
                  "choice", _energy_holds, choices=("it stays clear", "it collides")),
-        Exercise("condition", "Raise γ to 200 with the energy CBF. Under which barrier "
-                 "condition does the wrist stay clear?", "eq. (14), ref. [10]", "choice",
+        Exercise("condition", "Use the energy CBF with γ = 200 and a control period dt of "
+                 "5 ms (γ·dt = 1). Under which barrier condition does the wrist stay clear?",
+                 "eq. (14), ref. [10]", "choice",
                  _condition_holds, choices=CONDITION_CHOICES),
     ),
 )

@@ -15,6 +15,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from ..core.verdict import Margin, Tolerance, banded
+
 Kind = Literal["choice", "number"]
 
 
@@ -34,11 +36,21 @@ class Notice:
 
 @dataclass(frozen=True)
 class Outcome:
-    """The verdict on a prediction, the true answer and the numbers behind it (Markdown)."""
+    """The verdict on a prediction, the true answer and the numbers behind it (Markdown).
+
+    ``margins`` are the quantities that decided the true answer and how far each lies from
+    the edge that would flip it; an exercise whose answer hangs on a hair is a bad exercise,
+    and the tests refuse it (``clear``)."""
 
     correct: bool
     answer: str
     detail: str
+    margins: tuple[Margin, ...] = ()
+
+    @property
+    def clear(self) -> bool:
+        """True when the answer was decided, every deciding quantity with margin."""
+        return bool(self.margins) and all(m.clear for m in self.margins)
 
 
 @dataclass(frozen=True)
@@ -89,21 +101,27 @@ class Guide:
 
 
 # -- judging ------------------------------------------------------------------------------------
-def choice(prediction: str, truth: str, detail: str) -> Outcome:
-    return Outcome(prediction == truth, truth, detail)
+def choice(prediction: str, truth: str, detail: str, *margins: Margin) -> Outcome:
+    return Outcome(prediction == truth, truth, detail, margins)
 
 
-def first_failure(prediction: float, grid: Sequence[float], failed: Sequence[bool], unit: str,
-                  detail: str) -> Outcome:
+def first_failure(prediction: float, grid: Sequence[float], values: Sequence[float],
+                  tolerance: Tolerance, unit: str, detail: str) -> Outcome:
     """"The smallest value at which it fails": right when the prediction lies between the last
-    value that held and the first that failed (the grid cannot resolve more)."""
+    value that held and the first that failed (the grid cannot resolve more). ``values`` are
+    the runs' metric, judged by the lesson's ``tolerance``; the answer rests on those two
+    runs, so their margins are the answer's."""
+    failed = [tolerance.violated(v) for v in values]
     k = next((i for i, bad in enumerate(failed) if bad), None)
     if k is None:
-        return Outcome(False, f"it never failed up to {grid[-1]:g} {unit}", detail)
+        margins = (tolerance.margin(values[-1], f"{grid[-1]:g} {unit}"),)
+        return Outcome(False, f"it never failed up to {grid[-1]:g} {unit}", detail, margins)
+    margins = tuple(tolerance.margin(values[i], f"{grid[i]:g} {unit}")
+                    for i in (k - 1, k) if i >= 0)
     lo = grid[k - 1] if k > 0 else -math.inf
     ok = lo < prediction <= grid[k]
     span = f"between {lo:g} and {grid[k]:g} {unit}" if k > 0 else f"at most {grid[k]:g} {unit}"
-    return Outcome(ok, span, detail)
+    return Outcome(ok, span, detail, margins)
 
 
 def near(prediction: float, truth: float, rel: float, unit: str, detail: str) -> Outcome:
@@ -123,6 +141,11 @@ def band(value: float, labels: Sequence[str] = MM_BANDS,
         if value >= edge:
             return label
     return labels[-1]
+
+
+def band_margin(value: float, what: str, edges: Sequence[float] = MM_EDGES) -> Margin:
+    """How far ``value`` lies from the nearest edge of the bands ``band`` sorts it into."""
+    return banded(value, tuple(edges), what)
 
 
 def table(rows: Sequence[tuple[Any, ...]], head: Sequence[str]) -> str:

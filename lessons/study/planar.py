@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from ..core.verdict import compared
 from ..disk_2d import Disk2D
 from ..phase_plane import PhasePlane
-from .model import MM_BANDS, Exercise, Guide, Notice, Outcome, band, choice, table
+from .model import MM_BANDS, Exercise, Guide, Notice, Outcome, band, band_margin, choice, table
 
 
 def _phase_margin(gamma: float) -> float:
@@ -16,7 +17,8 @@ def _phase_margin(gamma: float) -> float:
 def _closer_gamma(prediction: str) -> Outcome:
     rows = [(g, 1e3 * _phase_margin(g)) for g in (1.0, 25.0)]
     truth = "γ = 25" if rows[1][1] < rows[0][1] else "γ = 1"
-    return choice(prediction, truth, table(rows, ("γ [1/s]", "closest to p_m [mm]")))
+    return choice(prediction, truth, table(rows, ("γ [1/s]", "closest to p_m [mm]")),
+                  compared(rows[1][1], rows[0][1], "closest approach, γ = 25 against γ = 1"))
 
 
 def _p_d_moves(prediction: str) -> Outcome:
@@ -24,15 +26,20 @@ def _p_d_moves(prediction: str) -> Outcome:
     truth = "away from p_m" if after > before else "toward p_m"
     detail = (f"p_d = p_m + v_m²/(2u_M): {before:.3g} m with u_M = 5 m/s², {after:.3g} m with "
               "u_M = 1 m/s² — a weaker push needs a longer run-up to stop in time.")
-    return choice(prediction, truth, detail)
+    p_m = PhasePlane().p["p_min"]
+    return choice(prediction, truth, detail,
+                  compared(after - p_m, before - p_m, "p_d's distance from p_m, u_M = 1 vs 5"))
 
 
 def _phase_margin_mm(prediction: str) -> Outcome:
     margin = 1e3 * _phase_margin(5.0)
     truth = band(margin)
-    return choice(prediction, truth, f"At γ = 5 the cart stops {margin:.3g} mm short of "
-                  "p_m = −1 m: near the wall h decays like e^(−γt), so every extra unit of γ "
-                  "brings it closer, but it never arrives.")
+    return choice(prediction, truth, f"At γ = 5 the cart comes within {margin:.3g} mm of "
+                  "p_m = −1 m and never reaches it. It does not come to rest there: once the "
+                  "filter holds it at the wall, the sampled command chatters from step to step "
+                  "around zero velocity, and the cart hovers a fraction of a millimetre off the "
+                  "wall. A larger γ lets it approach closer; no γ takes it through.",
+                  band_margin(margin, "closest approach to p_m [mm]"))
 
 
 PHASE_PLANE = Guide(
@@ -54,7 +61,7 @@ PHASE_PLANE = Guide(
         Exercise("p_d", "Lower u_M from 5 to 1 m/s². Does the point p_d, where the lower-left "
                  "braking parabola meets v_m, move toward p_m or away from it?", "Fig. 2",
                  "choice", _p_d_moves, choices=("toward p_m", "away from p_m")),
-        Exercise("margin", "At γ = 5, how far short of p_m does the cart come to rest?",
+        Exercise("margin", "At γ = 5, how close to the wall p_m does the cart get?",
                  "Fig. 3", "choice", _phase_margin_mm, choices=MM_BANDS),
     ),
 )
@@ -70,7 +77,8 @@ def _form_distance(prediction: str) -> Outcome:
     detail = (table(rows, ("barrier", "closest distance [m]")) + "\n\nAt the same γ the squared "
               "form allows ṙ ≥ −γ(r − R)(r + R)/(2r), a slower approach than the distance "
               "form's ṙ ≥ −γ(r − R) for every r > R: it is the more cautious one.")
-    return choice(prediction, truth, detail)
+    return choice(prediction, truth, detail,
+                  compared(rows[0][1], rows[1][1], "closest distance, squared against plain"))
 
 
 def _gamma_distance(prediction: str) -> Outcome:
@@ -80,7 +88,8 @@ def _gamma_distance(prediction: str) -> Outcome:
         lesson.run()
         rows.append((g, lesson.metrics()["dist_min"]))
     truth = "it shrinks" if rows[1][1] < rows[0][1] else "it grows"
-    return choice(prediction, truth, table(rows, ("γ [1/s]", "closest distance [m]")))
+    return choice(prediction, truth, table(rows, ("γ [1/s]", "closest distance [m]")),
+                  compared(rows[1][1], rows[0][1], "closest distance, γ = 2 against γ = 1"))
 
 
 DISK_2D = Guide(

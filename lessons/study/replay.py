@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from ..core.verdict import compared
 from ..human_replay import HumanReplay
 from .model import Exercise, Guide, Notice, Outcome, choice, table
+
+TOLERANCE = HumanReplay.tolerance
 
 
 def _metrics(**values: object) -> dict[str, float]:
@@ -13,18 +16,27 @@ def _metrics(**values: object) -> dict[str, float]:
 
 
 def _predictor(prediction: str) -> Outcome:
-    rows = [(on, _metrics(delay=0.15, predictor=on)["d_min"]) for on in (True, False)]
-    truth = "it collides" if rows[1][1] < 0 else "it stays clear"
-    return choice(prediction, truth, table(rows, ("predictor", "smallest distance [m]"))
-                  + "\n\nWithout the predictor the filter reasons about where robot and box "
-                  "were 0.15 s ago, and its commands land too late.")
+    rows = [(on, _metrics(delay=0.15, predictor=on)[TOLERANCE.metric]) for on in (True, False)]
+    gap = rows[1][1]
+    truth = "it collides" if TOLERANCE.violated(gap) else "it stays clear"
+    why = ("Without the predictor the filter reasons about where robot and box were 0.15 s "
+           "ago, and its commands land too late." if truth == "it collides" else
+           "The delay is short enough here that the state 0.15 s old still speaks for the "
+           "state the command lands in.")
+    return choice(prediction, truth, table(rows, ("predictor", "smallest gap [mm]"))
+                  + f"\n\nA collision is an overlap of the safety radius beyond "
+                  f"{TOLERANCE.value:g} mm. {why}",
+                  TOLERANCE.margin(gap, "smallest gap without the predictor [mm]"))
 
 
 def _clearance(prediction: str) -> Outcome:
     rows = [(g, _metrics(gamma=g)["clearance_mean"]) for g in (1.0, 10.0)]
     truth = "γ = 1" if rows[0][1] > rows[1][1] else "γ = 10"
+    why = ("As in every lesson, a lower γ is more conservative (Fig. 13)." if truth == "γ = 1"
+           else "Here the larger γ kept more distance on average, against Fig. 13's trend.")
     return choice(prediction, truth, table(rows, ("γ [1/s]", "mean clearance [m]"))
-                  + "\n\nAs in every lesson, a lower γ is more conservative (Fig. 13).")
+                  + "\n\n" + why,
+                  compared(rows[0][1], rows[1][1], "mean clearance, γ = 1 against γ = 10"))
 
 
 HUMAN_REPLAY = Guide(

@@ -26,10 +26,13 @@ def _defaults(prediction: str) -> Outcome:
     rows = [(c, _h_min(condition=c), _gap_mm(condition=c))
             for c in ("continuous", "discrete")]
     truth = "it goes through the wall" if TOLERANCE.violated(rows[0][1]) else "it stays clear"
+    why = ("At T = 50 ms the command chosen for the sampled state is held for 50 ms and lands "
+           "20 ms late: the instantaneous condition cannot see either."
+           if truth == "it goes through the wall" else
+           "At these settings the held and late command still lands before the wall.")
     return choice(prediction, truth, table(rows, ("condition", "smallest h [m]",
-                                                  "closest to the wall [mm]"))
-                  + "\n\nAt T = 50 ms the command chosen for the sampled state is held for 50 ms "
-                  "and lands 20 ms late: the instantaneous condition cannot see either.")
+                                                  "closest to the wall [mm]")) + "\n\n" + why,
+                  TOLERANCE.margin(rows[0][1], "smallest h, continuous condition [m]"))
 
 
 def _first_period(prediction: float) -> Outcome:
@@ -37,11 +40,21 @@ def _first_period(prediction: float) -> Outcome:
     rows = [(1e3 * T, h, "violated" if TOLERANCE.violated(h) else "holds")
             for T, h in zip(PERIODS, hs, strict=True)]
     grid_ms = [1e3 * T for T in PERIODS]
-    return first_failure(prediction, grid_ms, [TOLERANCE.violated(h) for h in hs], "ms",
+    return first_failure(prediction, grid_ms, hs, TOLERANCE, "ms",
                          table(rows, ("T [ms]", "smallest h [m]", "continuous condition")))
 
 
 CHOICES = ("both", "only the discrete one", "only the continuous one", "neither")
+
+
+DELAY_EXPLAINED = {
+    "only the discrete one": "The discrete condition predicts the state at the moment its "
+    "command lands from the commands already on their way; the continuous one reasons about "
+    "a state that is 50 ms old by then.",
+    "both": "Both hold: 50 ms of delay is still short against how fast the cart approaches.",
+    "only the continuous one": "The discrete condition's prediction over the delay erred.",
+    "neither": "Both leak: even the prediction over the delay was not enough.",
+}
 
 
 def _delay(prediction: str) -> Outcome:
@@ -51,9 +64,8 @@ def _delay(prediction: str) -> Outcome:
     truth = CHOICES[{(True, True): 0, (False, True): 1, (True, False): 2,
                      (False, False): 3}[(ok[0], ok[1])]]
     return choice(prediction, truth, table(rows, ("condition", "smallest h [m]"))
-                  + "\n\nThe discrete condition predicts the state at the moment its command "
-                  "lands from the commands already on their way; the continuous one reasons "
-                  "about a state that is 50 ms old by then.")
+                  + "\n\n" + DELAY_EXPLAINED[truth],
+                  *(TOLERANCE.margin(h, f"smallest h, {c} condition [m]") for c, h in rows))
 
 
 SAMPLED_DATA = Guide(
