@@ -122,6 +122,11 @@ condition, or load your own recording (CSV with columns t, x, y, z in metres, ro
 """
 
 
+# "Near the box": closer than this beyond the safety radius (3 cm outside the margin the
+# filter keeps by default), the band in which a larger γ lets the arm linger.
+NEAR_M = 0.08
+
+
 class HumanReplay(Lesson):
     id = "human-replay"
     title = "5 · Human replay: cobot, delay and a second-order CBF"
@@ -424,6 +429,8 @@ class HumanReplay(Lesson):
             # seconds with the person far away do not dominate.
             out["clearance_mean"] = float(np.mean(np.minimum(h["d_min"], 0.5)))
             out["gap_min_mm"] = 1e3 * out["d_min"]
+            # Fig. 13's contrast in seconds: how long the arm stays within NEAR_M of the box.
+            out["time_near_s"] = float(np.count_nonzero(h["d_min"] < NEAR_M) * self.p["dt"])
             ref = self._path("ee_ref")
             out["tracking_rms"] = float(np.sqrt(np.mean(np.sum((self._path("ee") - ref) ** 2,
                                                                axis=1))))

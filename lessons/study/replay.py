@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from ..core.verdict import compared
-from ..human_replay import HumanReplay
+from ..human_replay import NEAR_M, HumanReplay
 from .model import Exercise, Guide, Notice, Outcome, choice, table
 
 TOLERANCE = HumanReplay.tolerance
+NEAR_CM = 100 * NEAR_M
 
 
 def _metrics(**values: object) -> dict[str, float]:
@@ -29,14 +30,15 @@ def _predictor(prediction: str) -> Outcome:
                   TOLERANCE.margin(gap, "smallest gap without the predictor [mm]"))
 
 
-def _clearance(prediction: str) -> Outcome:
-    rows = [(g, _metrics(gamma=g)["clearance_mean"]) for g in (1.0, 10.0)]
-    truth = "γ = 1" if rows[0][1] > rows[1][1] else "γ = 10"
-    why = ("As in every lesson, a lower γ is more conservative (Fig. 13)." if truth == "γ = 1"
-           else "Here the larger γ kept more distance on average, against Fig. 13's trend.")
-    return choice(prediction, truth, table(rows, ("γ [1/s]", "mean clearance [m]"))
+def _time_near(prediction: str) -> Outcome:
+    rows = [(g, _metrics(gamma=g)["time_near_s"]) for g in (1.0, 10.0)]
+    truth = "γ = 1" if rows[0][1] < rows[1][1] else "γ = 10"
+    why = ("As in every lesson, a lower γ starts braking earlier and farther away, so the arm "
+           "spends less time close to the box (Fig. 13)." if truth == "γ = 1" else
+           "Here the larger γ spent less time close to the box, against Fig. 13's trend.")
+    return choice(prediction, truth, table(rows, ("γ [1/s]", f"time within {NEAR_CM:g} cm [s]"))
                   + "\n\n" + why,
-                  compared(rows[0][1], rows[1][1], "mean clearance, γ = 1 against γ = 10"))
+                  compared(rows[0][1], rows[1][1], "time near the box, γ = 1 against γ = 10"))
 
 
 HUMAN_REPLAY = Guide(
@@ -44,7 +46,8 @@ HUMAN_REPLAY = Guide(
         Notice("The barrier h(d, ḋ) asks for more room while the box approaches: the braking "
                "distance ḋ²/(2a_max) is added to the distance it needs.", "eq. (17), Fig. 12",
                "a_max"),
-        Notice("Lower γ keeps more distance from the box over the whole replay.", "Fig. 13",
+        Notice("A lower γ brakes earlier: the arm spends less of the replay close to the "
+               "box (fewer seconds within 8 cm at γ = 1 than at γ = 10).", "Fig. 13",
                "gamma"),
         Notice("The robot executes commands τ late; the predictor evaluates the barrier where "
                "robot and box will be when the command lands.", "Fig. 14", "predictor, delay"),
@@ -53,7 +56,8 @@ HUMAN_REPLAY = Guide(
         Exercise("predictor", "Set the actuation delay to 0.15 s and turn the predictor off. "
                  "Does the arm stay clear of the box?", "Fig. 14", "choice", _predictor,
                  choices=("it stays clear", "it collides")),
-        Exercise("clearance", "Which γ keeps the arm farther from the box on average: 1 or "
-                 "10?", "Fig. 13", "choice", _clearance, choices=("γ = 1", "γ = 10")),
+        Exercise("clearance", f"Which γ keeps the arm within {NEAR_CM:g} cm of the box (beyond "
+                 "its safety radius) for less time over the replay: 1 or 10?", "Fig. 13",
+                 "choice", _time_near, choices=("γ = 1", "γ = 10")),
     ),
 )
