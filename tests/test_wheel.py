@@ -32,12 +32,14 @@ def installed(tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("wheel")
     env = _env(work)  # with the checkout on PYTHONPATH, pip would find it "already installed"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", str(ROOT), "-w",
-                    str(work)], check=True, capture_output=True, timeout=300, env=env)
+                    str(work)], check=True, capture_output=True, timeout=300,
+                   env={**env, "PIP_CONSTRAINT": str(ROOT / "requirements.lock")})
     wheel = next(work.glob("cbf_lab-*.whl"))
     venv = work / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120, env=env)
+    locked = {**env, "PIP_CONSTRAINT": str(ROOT / "requirements.lock")}  # as the scripts do
     subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)],
-                   check=True, capture_output=True, timeout=900, env=env)
+                   check=True, capture_output=True, timeout=900, env=locked)
     return venv / "bin"
 
 
