@@ -97,6 +97,10 @@ class TabFiles:
             self.notifier.notify(f"{filename} loaded", "The run restarted with it.")
         return ok
 
+    def refuse_upload(self, filename: str, message: str) -> None:
+        """An upload refused before it reached the server whole (``app.web.wire``)."""
+        self._refuse(filename, message)
+
     def _refuse(self, filename: str, message: str) -> None:
         self.notifier.refuse(f"{filename} refused", f"Could not use {filename}", message)
 

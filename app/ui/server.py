@@ -7,10 +7,12 @@ registry of its live sessions, which is how tests (and tools) reach a tab's less
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import signal
 import threading
 import time
+import warnings
 import weakref
 from collections.abc import Mapping
 from typing import Any
@@ -22,10 +24,21 @@ from lessons.core.lesson import Lesson
 from .. import jobs
 from ..web import gate
 from ..web.origins import OriginPolicy
+from .files import MAX_UPLOAD_BYTES
 from .session import START_AFTER_S, Session
 from .widgets.style import apply_theme
 
 log = logging.getLogger(__name__)
+
+
+
+def _quiet_closed_tabs() -> None:
+    """A tab that closes leaves its session drawing until its disconnect callback has run;
+    viser warns once per message queued in that moment ("Queued a FrameMessage on a closed
+    connection"), which filled the server log on every tab close. The message is lost either
+    way, and the session is closed right after."""
+    warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection",
+                            category=UserWarning)
 
 
 class SessionRegistry:
@@ -123,17 +136,52 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
     ``api_url`` (the REST API's base URL) adds a link to its docs to every tab; ``origins``
     are the pages allowed besides the server's own addresses (see ``app.web.gate``);
     ``start_after``: seconds a tab waits for its page to render before it plays anyway."""
-    front = gate.Gate(origins or OriginPolicy(frozenset()))
+    _quiet_closed_tabs()
+    front = gate.Gate(origins or OriginPolicy(frozenset()), max_upload=MAX_UPLOAD_BYTES)
     with gate.installed(front):
         server = viser.ViserServer(host=host, port=port, label="CBF Lab", verbose=verbose)
     front.policy = front.policy.with_ports(host, [server.get_port()])
     _GATES[server] = front
+    _no_share_tunnel(server)
     apply_theme(server.gui)
     sessions = SessionRegistry(registry, lesson_id, api_url, start_after)
     _REGISTRIES[server] = sessions
     server.on_client_connect(sessions.connect)
     server.on_client_disconnect(sessions.disconnect)
+    front.on_upload_refused = lambda conn, name, text: _upload_refused(
+        server, sessions, conn, name, text)
     return server
+
+
+def _no_share_tunnel(server: viser.ViserServer) -> None:
+    """viser opens a public tunnel to its share server for any client that asks
+    (``ShareUrlRequest``): the lesson server would be reachable from the internet. The wire
+    whitelist (``app.web.wire``) drops the request; here the handlers and the method go too,
+    so no path of viser's can open it."""
+    from viser import _messages
+
+    ws = server._websock_server
+    for kind in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+        if kind in ws._incoming_handlers:
+            ws.unregister_handler(kind)
+
+    def refused(*_args: Any, **_kwargs: Any) -> None:
+        log.warning("viser's share tunnel is disabled in CBF Lab")
+        return None
+
+    server.request_share_url = refused  # type: ignore[method-assign]
+
+
+def _upload_refused(server: viser.ViserServer, sessions: SessionRegistry, connection: Any,
+                    name: str, text: str) -> None:
+    """The wire whitelist refused an upload (on its declared size): tell that tab. Called on
+    viser's event loop; the notice is built on a thread."""
+    live = getattr(server._websock_server, "_live_connections", {})
+    client_id = next((cid for cid, conn in live.items() if conn is connection), None)
+    session = sessions.sessions.get(client_id) if client_id is not None else None
+    if session is not None:
+        asyncio.get_running_loop().run_in_executor(
+            None, session.files.refuse_upload, name, text)
 
 
 def stop_server(server: viser.ViserServer) -> None:

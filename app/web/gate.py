@@ -10,7 +10,13 @@ a request before it is served. CBF Lab needs one:
 * the page (``/`` and ``/index.html``) is viser's own, with CBF Lab's stylesheet and script
   (``app/web/static``) linked in its head; those files are served under ``/cbf-lab/`` from a
   fixed table, never from a path the URL names;
-* ``/cbf-lab/health`` answers 200, for a supervisor or a proxy to probe a worker.
+* ``/cbf-lab/health`` answers 200, for a supervisor or a proxy to probe a worker;
+* a request whose ``Host`` names none of the server's own names nor an ``--allowed-origin``
+  host is refused 403 (DNS rebinding: another site's name pointed at this machine);
+* a request that repeats a header the gate reads (``Origin``, ``Host``, ``Upgrade``,
+  ``Accept-Encoding``) is answered 400, a path segment over 255 characters 404, before viser
+  reads either;
+* every frame a tab sends passes ``app.web.wire``'s whitelist before viser decodes it.
 
 The workaround: while a ``ViserServer`` is constructed (its server thread calls ``serve`` before
 the constructor returns), ``websockets.asyncio.server.serve`` is replaced by a wrapper that puts
@@ -23,6 +29,7 @@ from __future__ import annotations
 import gzip
 import http
 import importlib.resources
+import logging
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -35,7 +42,10 @@ import websockets.asyncio.server as ws_server
 from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
-from .origins import OriginPolicy
+from . import wire
+from .origins import OriginPolicy, tell_refused
+
+log = logging.getLogger("cbf_lab.gate")
 
 PREFIX = "/cbf-lab/"
 STATIC = {"app.js": "application/javascript; charset=utf-8",
@@ -47,6 +57,8 @@ HEAD_LINKS = (f'<link rel="stylesheet" href="{PREFIX}app.css">'
 PAGE_HEADERS = {"Content-Security-Policy": "frame-ancestors 'self'",
                 "X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer"}
 ProcessRequest = Callable[[Any, Request], Response | None]
+READ_HEADERS = ("Origin", "Host", "Upgrade", "Accept-Encoding", "Connection")
+MAX_SEGMENT = 255  # characters of one path segment (a file name's limit)
 
 _install_lock = threading.Lock()
 
@@ -65,7 +77,19 @@ class Gate:
 
     policy: OriginPolicy
     refused: int = 0  # handshakes turned away (tests, diagnostics)
+    max_upload: int = 8 * 1024 * 1024
+    on_upload_refused: wire.UploadRefused | None = None  # (connection, file name, message)
+    wire: wire.WireStats = field(default_factory=wire.WireStats)
     _files: dict[str, tuple[bytes, bytes]] = field(default_factory=dict)
+
+    def guard(self, connection: Any) -> None:
+        """Put the whitelist of ``app.web.wire`` in front of a new connection's frames."""
+        wire.guard(connection, wire.ConnectionFilter(
+            self.wire, self.max_upload, self._upload_refused, connection))
+
+    def _upload_refused(self, connection: Any, name: str, message: str) -> None:
+        if self.on_upload_refused is not None:
+            self.on_upload_refused(connection, name, message)
 
     def _file(self, name: str) -> tuple[bytes, bytes]:
         """(plain, gzipped) content of a page file, built once."""
@@ -90,11 +114,22 @@ class Gate:
     def process(self, viser_process: ProcessRequest | None, connection: Any,
                 request: Request) -> Response | None:
         """Ours first; everything else as viser would serve it."""
+        repeated = [h for h in READ_HEADERS if len(request.headers.get_all(h)) > 1]
+        if repeated:
+            return _plain(http.HTTPStatus.BAD_REQUEST, f"repeated {repeated[0]} header\n")
+        host = request.headers.get("Host")
+        if not self.policy.allows_host(host):
+            self.refused += 1
+            tell_refused("Host", host or "")
+            return _plain(http.HTTPStatus.FORBIDDEN, "host not allowed\n")
         path = request.path.partition("?")[0]
+        if any(len(segment) > MAX_SEGMENT for segment in path.split("/")):
+            return _plain(http.HTTPStatus.NOT_FOUND, "not found\n")
         if request.headers.get("Upgrade", "").lower() == "websocket":
-            if not self.policy.allows(request.headers.get("Origin"),
-                                      request.headers.get("Host")):
+            origin = request.headers.get("Origin")
+            if not self.policy.allows(origin, host):
                 self.refused += 1
+                tell_refused("Origin", origin or "")
                 return _plain(http.HTTPStatus.FORBIDDEN, "origin not allowed\n")
             return None  # the handshake goes on to viser
         if path in ("/", "/index.html"):
@@ -115,9 +150,31 @@ def _plain(status: http.HTTPStatus, text: str) -> Response:
                                                     "Content-Length": str(len(body))}), body)
 
 
+class _Quiet(logging.Filter):
+    """websockets logs one INFO line per plain HTTP answer ("connection rejected (200 OK)":
+    every page load and health probe) and an error with a traceback per client that hangs up
+    mid-handshake; viser filters these only once its own HTTP handler has run, which the
+    gate's pages skip. A handshake that fails for any other reason is still logged."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if text.startswith("connection rejected") and record.levelno <= logging.INFO:
+            return False
+        if text == "opening handshake failed" and record.exc_info:
+            return not isinstance(record.exc_info[1], EOFError | ConnectionError
+                                  | TimeoutError)
+        return True
+
+
+_QUIET = _Quiet()
+
+
 @contextmanager
 def installed(gate: Gate) -> Iterator[None]:
     """Servers started inside this block serve through ``gate`` (see the module docstring)."""
+    logger = logging.getLogger("websockets.server")
+    if _QUIET not in logger.filters:
+        logger.addFilter(_QUIET)
     with _install_lock:
         original = ws_server.serve
 
@@ -126,7 +183,12 @@ def installed(gate: Gate) -> Iterator[None]:
             def process(connection: Any, request: Request) -> Response | None:
                 return gate.process(process_request, connection, request)
 
-            return original(handler, *args, process_request=process, **kwargs)
+            async def guarded(connection: Any) -> None:
+                gate.guard(connection)
+                await handler(connection)
+
+            kwargs["max_size"] = wire.MAX_FRAME
+            return original(guarded, *args, process_request=process, **kwargs)
 
         ws_server.serve = serve  # type: ignore[assignment]
         try:

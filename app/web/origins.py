@@ -14,17 +14,44 @@ Served on all interfaces (``--host 0.0.0.0``), a page loaded by IP address (``ht
 an IP address cannot be re-pointed by DNS, so this cannot let in another site. A page loaded
 under a host *name* must be listed with ``--allowed-origin``; matching names against ``Host``
 would let a DNS-rebinding attack through.
+
+The same attack reads pages instead of posting: a site whose name the attacker points at
+127.0.0.1 is, to the browser, the same origin as the page it loaded. So every request's
+``Host`` must name the server itself: a loopback name, the bound address, an IP address when
+served on all interfaces, or the host of an ``--allowed-origin`` (as Jupyter does).
+
+A refusal is logged once per refused value, with the option that lifts it, so a teacher whose
+students sit at "Connecting…" finds the reason in the server log.
 """
 
 from __future__ import annotations
 
 import ipaddress
+import logging
+import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
 WILDCARDS = ("", "0.0.0.0", "::", "[::]")
+log = logging.getLogger("cbf_lab.origins")
+_told: set[tuple[str, str]] = set()
+_told_lock = threading.Lock()
+MAX_TOLD = 100  # distinct refused values logged; later ones are not (no log flood)
+
+
+def tell_refused(header: str, value: str) -> None:
+    """Log a refused ``Origin`` or ``Host`` once per value, briefly, with the remedy."""
+    value = value[:80]
+    with _told_lock:
+        if (header, value) in _told or len(_told) >= MAX_TOLD:
+            return
+        _told.add((header, value))
+    shown = value or "(none)"
+    log.warning("refused a request whose %s is %r; if that is this server's public address, "
+                "start it with --allowed-origin %s", header, shown,
+                shown if header == "Origin" else f"http://{shown}")
 
 
 class OriginError(ValueError):
@@ -75,6 +102,29 @@ class OriginPolicy:
         if origin in self.allowed:
             return True
         return self.network and host is not None and _same_ip_address(origin, host)
+
+    def allows_host(self, host: str | None) -> bool:
+        """Whether a request's ``Host`` header names this server (see the module docstring);
+        a request without one is not a browser's and passes."""
+        if host is None:
+            return True
+        try:
+            name = (urlsplit(f"http://{host.strip()}").hostname or "").lower()
+        except ValueError:
+            return False
+        if not name:
+            return False
+        if name in ("127.0.0.1", "localhost", "::1"):
+            return True
+        if any(urlsplit(o).hostname == name for o in self.allowed):
+            return True
+        if self.network:
+            try:
+                ipaddress.ip_address(name)
+                return True
+            except ValueError:
+                return False
+        return False
 
     def with_ports(self, host: str, ports: Iterable[int]) -> OriginPolicy:
         more = OriginPolicy.for_ports(host, ports)
