@@ -101,3 +101,43 @@ def test_origins_normalize_and_reject_what_is_not_an_origin():
     assert not policy.allows("http://evil.example:8080", "evil.example:8080")  # DNS rebinding
     assert not OriginPolicy.for_ports("127.0.0.1", [8080]).allows("http://10.1.2.3:8080",
                                                                  "10.1.2.3:8080")
+
+
+def _raw(port: int, lines: list[str]) -> int:
+    """The status of a request written byte by byte (repeated headers as a client sent them)."""
+    import socket
+
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+        sock.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        head = sock.recv(200).decode("latin-1")
+    return int(head.split()[1])
+
+
+def test_repeated_headers_and_overlong_segments_are_client_errors(served):
+    """They raised inside the gate or viser (a 500 and a traceback per request)."""
+    _server, _g, port, _ = served
+    host = f"Host: 127.0.0.1:{port}"
+    ws = ["Upgrade: websocket", "Connection: Upgrade", "Sec-WebSocket-Version: 13",
+          "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ=="]
+    for repeated in (["Origin: http://a", "Origin: http://b"], ["Upgrade: websocket"],
+                     ["Accept-Encoding: gzip", "Accept-Encoding: br"]):
+        status = _raw(port, ["GET / HTTP/1.1", host, *ws, *repeated])
+        assert status == 400, repeated
+    assert _raw(port, ["GET / HTTP/1.1", host, "Accept-Encoding: gzip",
+                       "Accept-Encoding: br"]) == 400
+    assert _raw(port, [f"GET /{'a' * 300}/x.js HTTP/1.1", host]) == 404
+    assert _raw(port, [f"GET /{'a' * 300} HTTP/1.1", host]) == 404
+    assert _raw(port, ["GET / HTTP/1.1", host]) == 200
+
+
+def test_a_host_that_is_not_this_server_is_refused(served):
+    """DNS rebinding: another site's name resolving to 127.0.0.1 reads nothing."""
+    _server, g, port, _ = served
+    assert _raw(port, ["GET / HTTP/1.1", f"Host: rebind.evil.example:{port}"]) == 403
+    assert _raw(port, ["GET /cbf-lab/health HTTP/1.1", "Host: rebind.evil.example"]) == 403
+    for ok in (f"127.0.0.1:{port}", f"localhost:{port}", "[::1]"):
+        assert _raw(port, ["GET /cbf-lab/health HTTP/1.1", f"Host: {ok}"]) == 200, ok
+    g.policy = OriginPolicy.for_ports("0.0.0.0", [port], ["https://lab.example.org"])
+    assert _raw(port, ["GET / HTTP/1.1", "Host: lab.example.org"]) == 200
+    assert _raw(port, ["GET / HTTP/1.1", f"Host: 10.1.2.3:{port}"]) == 200  # an IP: no DNS
+    assert _raw(port, ["GET / HTTP/1.1", "Host: lab.evil.example"]) == 403

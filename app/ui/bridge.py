@@ -100,30 +100,62 @@ _POOL = ThreadPoolExecutor(8, thread_name_prefix="cbf-bridge")
 
 
 class _SerialQueue:
-    """Calls ``handle(item)`` for each item put, one at a time and in order, on a shared
-    thread pool (no thread per tab)."""
+    """Acts on a tab's messages one at a time, on a shared thread pool (no thread per tab),
+    and holds at most a few: only the newest ``boot`` and ``ready`` matter (each replaces a
+    pending one), and at most ``MAX_KEYS`` shortcuts wait. A tab that sends thousands of
+    messages costs a handful of actions, and nothing is left to run once it has closed."""
 
-    def __init__(self, handle: Callable[[Any], object]) -> None:
+    MAX_KEYS = 4
+
+    def __init__(self, handle: Callable[[Message], object]) -> None:
         self.handle = handle
-        self._items: deque[Any] = deque()
+        self._latest: dict[str, Message] = {}
+        self._keys: deque[Message] = deque(maxlen=self.MAX_KEYS)
         self._lock = threading.Lock()
         self._draining = False
+        self._closed = False
+        self.coalesced = 0  # messages replaced or dropped before they ran (tests)
 
-    def put(self, item: Any) -> None:
+    def put(self, message: Message) -> None:
         with self._lock:
-            self._items.append(item)
+            if self._closed:
+                return
+            if message.kind == "key":
+                self.coalesced += len(self._keys) == self.MAX_KEYS
+                self._keys.append(message)
+            else:
+                self.coalesced += message.kind in self._latest
+                self._latest[message.kind] = message
             if self._draining:
                 return
             self._draining = True
         _POOL.submit(self._drain)
 
+    def close(self) -> None:
+        """The tab closed: forget what waits; nothing more is taken."""
+        with self._lock:
+            self._closed = True
+            self._latest.clear()
+            self._keys.clear()
+
+    @property
+    def pending(self) -> int:
+        with self._lock:
+            return len(self._latest) + len(self._keys)
+
+    def _next(self) -> Message | None:
+        with self._lock:
+            if "boot" in self._latest:  # the address first, then keys, then "rendered"
+                return self._latest.pop("boot")
+            if self._keys:
+                return self._keys.popleft()
+            if self._latest:
+                return self._latest.pop(next(iter(self._latest)))
+            self._draining = False
+            return None
+
     def _drain(self) -> None:
-        while True:
-            with self._lock:
-                if not self._items:
-                    self._draining = False
-                    return
-                item = self._items.popleft()
+        while (item := self._next()) is not None:
             try:
                 self.handle(item)
             except Exception:  # one message's failure must not stop the next ones
@@ -141,6 +173,15 @@ def read_query(query: str, known: Iterable[str]) -> tuple[str | None, dict[str, 
     single = {k: v[0] for k, v in values.items() if len(v) == 1 and len(k) <= 64}
     wanted = single.pop("lesson", None)
     return (wanted if wanted in set(known) else None), single
+
+
+def asked_lesson(query: str) -> str | None:
+    """The lesson id a page address names, known or not (at most 40 characters of it)."""
+    try:
+        values = parse_qs(query[:MAX_QUERY], max_num_fields=MAX_FIELDS).get("lesson", [])
+    except ValueError:
+        return None
+    return values[0][:40] if len(values) == 1 else None
 
 
 def query_lesson(query: str, known: Iterable[str]) -> str | None:
@@ -183,6 +224,7 @@ class PageActions:
     fit: Callable[[float], None]  # the browser window is this many px wide
     ready: Callable[[str], None]  # the text of this opening has rendered
     keys: Mapping[str, Callable[[], None]]  # one action per name in KEYS
+    unknown: Callable[[str], None] | None = None  # the address names no known lesson
 
 
 class PageBridge:
@@ -194,7 +236,7 @@ class PageBridge:
         self.ignored = 0  # malformed messages (tests, diagnostics)
         self.input = gui.add_text(LABEL, "", order=1000, hint="used by the page script")
         self.state = gui.add_html(state_html(0, False, "", ()), order=1001)
-        self._queue = _SerialQueue(self.receive)
+        self._queue = _SerialQueue(self._act)
         self.input.on_update(self._edited)
 
     async def _edited(self, event: viser.GuiEvent) -> None:
@@ -203,15 +245,31 @@ class PageBridge:
         messages in quick succession, boot then ready, it would see ready twice.) The work
         itself goes to a thread, in the order the messages came."""
         if event.client is not None:  # not our own assignment: the page
-            self._queue.put(self.input.value)
+            message = self._parse(self.input.value)
+            if message is not None:
+                self._queue.put(message)
 
-    def receive(self, text: object) -> bool:
-        """Act on one message as the page sent it; False (and nothing done) if malformed."""
+    def close(self) -> None:
+        """The tab closed: messages still waiting are dropped."""
+        self._queue.close()
+
+    def _parse(self, text: object) -> Message | None:
         message = parse(text)
         if message is None:
             self.ignored += 1
             log.debug("ignored a malformed bridge message")
+        return message
+
+    def receive(self, text: object) -> bool:
+        """Act on one message as the page sent it, now; False (and nothing done) if
+        malformed."""
+        message = self._parse(text)
+        if message is None:
             return False
+        self._act(message)
+        return True
+
+    def _act(self, message: Message) -> None:
         fields, act = message.fields, self.actions
         if message.kind == "boot":
             if "width" in fields:
@@ -219,13 +277,14 @@ class PageBridge:
             wanted, values = read_query(fields["query"], act.lessons)
             if wanted is not None:
                 act.open_lesson(wanted)
+            elif (asked := asked_lesson(fields["query"])) and act.unknown is not None:
+                act.unknown(asked)
             if values:
                 act.apply_link(values)
         elif message.kind == "ready":
             act.ready(fields["open"])
         else:
             act.keys[fields["key"]]()
-        return True
 
     def show(self, open_n: int, started: bool, query: str, log_sliders: Iterable[str]) -> None:
         self.state.content = state_html(open_n, started, query, log_sliders)

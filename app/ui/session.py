@@ -105,7 +105,7 @@ class Session:
             self.bridge = PageBridge(client.gui, PageActions(
                 self.registry, self.open_lesson, self._apply_link, self._fit, self._page_ready,
                 {"space": self.play_pause, "reset": self.reset, "step": self.step_once,
-                 "back": self._step_back}))
+                 "back": self._step_back}, self._unknown_lesson))
             self.frames = FrameDrawer(client, self.view, self.shell)
             self.panels: LessonPanels | None = None
             self.playback = Playback(self.registry[first]())
@@ -126,7 +126,8 @@ class Session:
 
     # -- lifecycle -----------------------------------------------------------------------------
     def close(self, timeout: float = 2.0) -> None:
-        """Stop the loop, the comparison runs and any sweep."""
+        """Stop the loop, the page's pending messages, the comparison runs and any sweep."""
+        self.bridge.close()
         self.loop.stop(timeout)
         self.jobs.close(timeout)
         self.study.close()
@@ -182,6 +183,13 @@ class Session:
             if bad:
                 self.notifier.notify("Some parameters of the link were not used",
                                      "\n".join(bad), color="yellow")
+
+    def _unknown_lesson(self, asked: str) -> None:
+        """The address names a lesson that does not exist (a typo in a link)."""
+        with self.lock:
+            self.notifier.notify(f"There is no lesson {asked!r}",
+                                 f"Known lessons: {', '.join(self.registry)}. Showing "
+                                 f"{self.lesson.title} instead.", color="yellow")
 
     def _page_ready(self, opened: str) -> None:
         """The page rendered the text of opening ``opened``: if it is still the open lesson,

@@ -1,0 +1,71 @@
+"""A tab's session against a hostile or careless page: its page messages are bounded and
+coalesced, a typo in a link is named, a download is built off the tab's lock."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+import time
+from types import SimpleNamespace
+
+import lessons
+from tests.test_ui import make_session, run_frames  # noqa: F401 - the fixture
+from tests.waiting import wait_until
+
+
+def _boot(query: str) -> str:
+    return json.dumps({"kind": "boot", "query": query, "width": 1200, "height": 800})
+
+
+def _send(session, text: str) -> None:
+    """As viser delivers a page's edit of the bridge input: the value, then the callback."""
+    session.bridge.input.value = text
+    asyncio.run(session.bridge._edited(SimpleNamespace(client=object())))
+
+
+def test_a_flood_of_page_messages_costs_a_few_actions(make_session):
+    """200 boots used to run one by one (20 s of work after the tab had long closed)."""
+    s = make_session("phase-plane")
+    opened: list[str] = []
+    gate = threading.Event()
+
+    def slow_open(lesson_id: str) -> None:
+        gate.wait(10)  # the first boot holds the queue while the others arrive
+        opened.append(lesson_id)
+
+    s.bridge.actions.open_lesson = slow_open
+    for i in range(200):
+        _send(s, _boot(f"lesson={'disk-2d' if i % 2 else 'phase-plane'}"))
+    for _ in range(50):
+        _send(s, json.dumps({"kind": "key", "key": "step"}))
+    assert s.bridge._queue.pending <= 1 + s.bridge._queue.MAX_KEYS
+    gate.set()
+    wait_until(lambda: s.bridge._queue.pending == 0 and not s.bridge._queue._draining, 15,
+               "the queue to drain")
+    assert 1 <= len(opened) <= 2 and opened[-1] == "disk-2d"  # the newest boot won
+
+
+def test_messages_waiting_when_the_tab_closes_never_run(make_session):
+    s = make_session("phase-plane")
+    opened: list[str] = []
+    gate = threading.Event()
+    s.bridge.actions.open_lesson = lambda lid: (gate.wait(10), opened.append(lid))
+    for _ in range(3):
+        _send(s, _boot("lesson=disk-2d"))
+    s.bridge.close()
+    _send(s, _boot("lesson=disk-2d"))
+    gate.set()
+    wait_until(lambda: not s.bridge._queue._draining, 15, "the queue to stop")
+    assert len(opened) <= 1 and s.bridge._queue.pending == 0
+
+
+def test_a_link_to_an_unknown_lesson_says_so(make_session):
+    s = make_session("phase-plane")
+    assert s.bridge.receive(_boot("lesson=energy-cfb"))
+    title, body = s.notifier.notifications[-1]
+    assert "'energy-cfb'" in title
+    assert all(lid in body for lid in lessons.REGISTRY) and s.lesson.title in body
+    assert s.lesson.id == "phase-plane"
+    s.bridge.receive(_boot("lesson=" + "x" * 5000))
+    assert len(s.notifier.notifications[-1][0]) < 80  # quoted briefly
