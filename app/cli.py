@@ -240,15 +240,17 @@ def _sweep(args: argparse.Namespace) -> int:
     base = _values(args.lesson, args.set)
     if args.workers is not None:
         jobs.configure(args.workers)
-    metrics, rows = sweep_table(args.lesson, base, name, values, args.metric, label="--metric",
-                                parallel=args.workers != 1)
-    print("  ".join(f"{c:>16}" for c in [name, *metrics]))
-    for r in rows:
-        print("  ".join([f"{show_value(r[0]):>16}", *(f"{x:>16.6g}" for x in r[1:])]))
+    metrics, rows, verdicts = sweep_table(args.lesson, base, name, values, args.metric,
+                                          label="--metric", parallel=args.workers != 1)
+    print("  ".join(f"{c:>16}" for c in [name, *metrics, "verdict"]))
+    for r, verdict in zip(rows, verdicts, strict=True):
+        print("  ".join([f"{show_value(r[0]):>16}", *(f"{x:>16.6g}" for x in r[1:]),
+                         f"{verdict:>16}"]))
     if args.out:
         if args.out.suffix.lower() == ".json":
             shown = [[show_value(r[0]), *r[1:]] for r in rows]
-            args.out.write_text(json.dumps({"vary": name, "metrics": metrics, "rows": shown}))
+            args.out.write_text(json.dumps({"vary": name, "metrics": metrics, "rows": shown,
+                                            "verdicts": verdicts}))
         else:
-            args.out.write_text(sweep_csv(name, metrics, rows))
+            args.out.write_text(sweep_csv(name, metrics, rows, verdicts))
     return 0

@@ -19,6 +19,7 @@ import numpy as np
 from lessons import get_lesson
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError, ParamSet
+from lessons.version import VERSION
 
 from . import jobs
 from .jobs import LessonRef
@@ -145,8 +146,8 @@ def sweep(lesson_id: str, base: Mapping[str, Any], name: str, values: Sequence[A
 
 def sweep_table(lesson_id: str, base: Mapping[str, Any], name: str, values: Sequence[Any],
                 metrics: Sequence[str] = (), label: str = "metrics",
-                parallel: bool = True) -> tuple[list[str], list[list[Any]]]:
-    """A sweep as a table: metric names and ``[value, metric...]`` rows.
+                parallel: bool = True) -> tuple[list[str], list[list[Any]], list[str]]:
+    """A sweep as a table: metric names, ``[value, metric...]`` rows and each run's verdict.
 
     Asked-for metrics are checked on a one-step probe first, so a typo costs milliseconds;
     with none asked for, every metric of the first run is reported.
@@ -155,7 +156,15 @@ def sweep_table(lesson_id: str, base: Mapping[str, Any], name: str, values: Sequ
         check_metrics(metrics, metric_names(lesson_id, {**base, name: values[0]}), label)
     table = sweep(lesson_id, base, name, values, parallel=parallel)
     names = list(metrics) or list(table[0][1])
-    return names, sweep_rows(table, names)
+    return names, sweep_rows(table, names), sweep_verdicts(get_lesson(lesson_id), table)
+
+
+def sweep_verdicts(cls: type[Lesson], table: Sequence[tuple[Any, Mapping[str, float]]]
+                   ) -> list[str]:
+    """Each run's verdict ("holds" / "violated"), from the lesson's own ``Tolerance``: the
+    one judge every face prints, whichever metrics the caller asked to see."""
+    tol = cls.tolerance
+    return [tol.verdict_of(m) if tol is not None else "no verdict" for _, m in table]
 
 
 def sweep_rows(table: Sequence[tuple[Any, Mapping[str, float]]],
@@ -179,7 +188,7 @@ def write_run_json(lesson: Lesson, out: TextIO, block: int = 2000) -> None:
     """The API's answer for a run: lesson, params, columns, rows (null where a number is
     undefined), summary of metrics."""
     h = lesson.history
-    head = {"lesson": lesson.id, "params": jsonable(lesson.p),
+    head = {"cbf_lab_version": VERSION, "lesson": lesson.id, "params": jsonable(lesson.p),
             "columns": [*h.columns, "status"]}
     out.write(json.dumps(head, allow_nan=False, separators=(",", ":"))[:-1] + ',"rows":[')
     data, status = h.matrix(), h.status
@@ -205,8 +214,12 @@ def show_value(value: Any) -> str:
     return str(value).lower() if isinstance(value, bool) else str(value)
 
 
-def sweep_csv(name: str, metrics: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    """The sweep table as CSV (``cbf-lab sweep --out FILE.csv`` and the API's text/csv)."""
-    lines = [",".join([name, *metrics])]
-    lines += [",".join([f'"{show_value(r[0])}"', *(f"{x:.9g}" for x in r[1:])]) for r in rows]
+def sweep_csv(name: str, metrics: Sequence[str], rows: Sequence[Sequence[Any]],
+              verdicts: Sequence[str] | None = None) -> str:
+    """The sweep table as CSV (``cbf-lab sweep --out FILE.csv`` and the API's text/csv), with
+    the lesson's verdict per run as the last column when given."""
+    lines = [",".join([name, *metrics, *(["verdict"] if verdicts is not None else [])])]
+    for i, r in enumerate(rows):
+        cells = [f'"{show_value(r[0])}"', *(f"{x:.9g}" for x in r[1:])]
+        lines.append(",".join(cells + ([verdicts[i]] if verdicts is not None else [])))
     return "\n".join(lines) + "\n"

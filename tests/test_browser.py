@@ -282,7 +282,7 @@ def test_energy_cbf_ghosts_and_the_sweep_from_the_page(open_app, monkeypatch):
     _wait(lambda: not panel.running, timeout=60, what="the sweep to finish")
     kinematic = panel.result.curves["kinematic CBF"]
     assert np.isfinite(kinematic).all() and kinematic[-1] < 0
-    page.get_by_text("below zero from", exact=False).first.wait_for(state="visible",
+    page.get_by_text("violated from", exact=False).first.wait_for(state="visible",
                                                                    timeout=10_000)
     with session.lock:  # a moment of the run where the ghosts have parted
         session.seek(1.6)

@@ -606,7 +606,8 @@ def test_sweep_finds_where_the_kinematic_filter_breaks(make_session, monkeypatch
     x, *_curves, zero, ramp = panel.plot.data
     assert list(x) == [2.0, 1000.0] and panel.plot.visible
     assert panel.plot.scales["x"]["distr"] == 3  # log γ axis
-    assert panel.progress.value == 100.0 and "below zero" in panel.status.content
+    assert panel.progress.value == 100.0 and "violated from" in panel.status.content
+    assert panel.result.verdicts["kinematic CBF"] == ["holds", "violated"]
     assert s.alive and s.lesson.k > 0  # the live run went on meanwhile
     # A lesson change drops a running sweep: nothing arrives in the new panels.
     assert s.start_sweep()

@@ -148,6 +148,8 @@ class SweepResult(BaseModel):
     params: dict[str, Any]
     metrics: list[str]
     rows: list[list[Any]] = Field(description="[value, metric...] per run")
+    verdicts: list[str] = Field(description="per run, the lesson's verdict from its stated "
+                                "tolerance: holds, violated (or no value)")
 
 
 class RecordingOut(BaseModel):

@@ -195,14 +195,15 @@ class Service:
         self._sweep_steps(cls, base, name, values)
         as_csv = wants_csv(request.headers.get("accept", ""))
         with self.slots.take():
-            names, rows = await self._sweep_now(cls, base, name, values, req.metrics)
+            names, rows, verdicts = await self._sweep_now(cls, base, name, values,
+                                                          req.metrics)
         if as_csv:
-            return Response(runs.sweep_csv(name, names, rows),
+            return Response(runs.sweep_csv(name, names, rows, verdicts),
                             media_type="text/csv; charset=utf-8")
         out = [[list(r[0]) if isinstance(r[0], tuple | list) else r[0],
                 *map(runs.finite, r[1:])] for r in rows]
         return JSONResponse({"lesson": cls.id, "vary": name, "params": runs.jsonable(base),
-                             "metrics": names, "rows": out})
+                             "metrics": names, "rows": out, "verdicts": verdicts})
 
     def _sweep_steps(self, cls: type[Lesson], base: dict[str, Any], name: str,
                      values: list[Any]) -> int:
@@ -216,7 +217,7 @@ class Service:
 
     async def _sweep_now(self, cls: type[Lesson], base: dict[str, Any], name: str,
                          values: list[Any], metrics: list[str]
-                         ) -> tuple[list[str], list[list[Any]]]:
+                         ) -> tuple[list[str], list[list[Any]], list[str]]:
         if metrics:
             known = await self._job(runs.probe_metrics, cls, {**base, name: values[0]})
             try:
@@ -227,7 +228,7 @@ class Service:
                                          for v in values))
         table = list(zip(values, results, strict=True))
         names = list(metrics) or list(table[0][1])
-        return names, runs.sweep_rows(table, names)
+        return names, runs.sweep_rows(table, names), runs.sweep_verdicts(cls, table)
 
     # -- recordings --------------------------------------------------------------------------
     async def upload(self, request: Request) -> dict[str, Any]:

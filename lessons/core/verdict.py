@@ -62,6 +62,11 @@ class Tolerance:
             ratio = math.inf if dip == 0.0 or math.isnan(x) else v / dip
         return Margin(what, x, ratio, MARGIN_NEED, self.verdict(x))
 
+    def verdict_of(self, metrics: Mapping[str, float]) -> str:
+        """The verdict on one run's metrics: what every face (sweep tables, the sweep panel,
+        summaries) prints, so no face compares a number with zero on its own."""
+        return self.verdict(float(metrics.get(self.metric, math.nan)))
+
     def verdict(self, x: float) -> str:
         """"holds" or "violated", for a value of ``metric``."""
         if math.isnan(x):

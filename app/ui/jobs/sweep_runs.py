@@ -74,22 +74,29 @@ def plan_sweep(lesson: Lesson) -> SweepPlan | None:
 
 @dataclass
 class SweepResult:
-    """The metric per variant, NaN where a run has not finished (or did not report it)."""
+    """The metric per variant, NaN where a run has not finished (or did not report it), and
+    each run's verdict from the lesson's ``Tolerance`` ("" until it finished): the panel
+    shows these verdicts, it never compares a number with zero itself."""
 
     plan: SweepPlan
     curves: dict[str, np.ndarray] = field(default_factory=dict)
     done: int = 0
+    verdicts: dict[str, list[str]] = field(default_factory=dict)
 
     @classmethod
     def empty(cls, plan: SweepPlan) -> SweepResult:
-        return cls(plan, {n: np.full(len(plan.values), np.nan) for n in plan.names})
+        return cls(plan, {n: np.full(len(plan.values), np.nan) for n in plan.names}, 0,
+                   {n: [""] * len(plan.values) for n in plan.names})
 
     @property
     def total(self) -> int:
         return len(self.plan.values) * len(self.plan.variants)
 
     def record(self, vi: int, xi: int, metrics: dict[str, float]) -> None:
-        self.curves[self.plan.names[vi]][xi] = float(metrics.get(self.plan.metric, math.nan))
+        name = self.plan.names[vi]
+        self.curves[name][xi] = float(metrics.get(self.plan.metric, math.nan))
+        tol = self.plan.cls.tolerance
+        self.verdicts[name][xi] = tol.verdict_of(metrics) if tol is not None else "no verdict"
         self.done += 1
 
 

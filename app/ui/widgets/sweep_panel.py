@@ -1,6 +1,7 @@
 """The "Find where it breaks" controls: a button, a progress bar that advances per finished
 run, and a chart of the sweep metric against the swept parameter (log axis), one curve per
-variant and a zero line: a curve below zero is a filter that let the robot into the obstacle.
+variant and a zero line. Whether a run held is the lesson's verdict (its ``Tolerance``), carried
+in the result; the panel never decides it from the sign of a number.
 """
 
 from __future__ import annotations
@@ -24,13 +25,25 @@ AGAIN_LABEL = "Sweep again"
 ZERO_COLOR = "#868e96"
 
 
+def variant_list(names: list[str]) -> str:
+    """"a", "a and b", "a; b and c": a semicolon between names that carry commas themselves
+    ("energy CBF, discrete"), so the list reads as three names, not four."""
+    names = [html.escape(n) for n in names]
+    if len(names) < 2:
+        return "".join(names)
+    sep = "; " if any("," in n for n in names) else ", "
+    return sep.join(names[:-1]) + " and " + names[-1]
+
+
 def describe(plan: SweepPlan, display: str) -> str:
-    variants = " and ".join(html.escape(n) for n in plan.names)
-    which = "" if len(plan.variants) == 1 else f" for the {variants}"
+    which = "" if len(plan.variants) == 1 else f" for the {variant_list(plan.names)}"
+    tol = plan.cls.tolerance
+    judge = (f"the lesson judges each run by its tolerance ({html.escape(tol.describe())})"
+             if tol is not None else "the lesson states no tolerance")
     return (f'<div class="cbf-hint">Runs the lesson to the end for {len(plan.values)} values '
             f"of {html.escape(display)} from {plan.values[0]:g} to {plan.values[-1]:g}{which},"
             f" with the other parameters as set now, and plots the smallest "
-            f"{html.escape(plan.metric)} of each run: below zero, the filter failed.</div>")
+            f"{html.escape(plan.metric)} of each run; {judge}.</div>")
 
 
 def sweep_series(plan: SweepPlan, display: str) -> tuple[dict[str, Any], ...]:
@@ -49,6 +62,21 @@ def sweep_arrays(result: SweepResult) -> tuple[np.ndarray, ...]:
     ys = [result.curves[n].copy() for n in result.plan.names]
     zero = np.zeros(len(x))
     return (x, *ys, zero, range_ramp(len(x), [*ys, zero]))
+
+
+def summary(result: SweepResult, display: str) -> str:
+    """Where each curve is first judged violated, in the lesson's words: the verdicts
+    come from its ``Tolerance`` (``SweepResult.verdicts``); this panel only shows them."""
+    parts = []
+    for name in result.plan.names:
+        y, verdicts = result.curves[name], result.verdicts[name]
+        bad = [i for i, v in enumerate(verdicts) if v == "violated"]
+        lowest = num(float(np.nanmin(y))) if np.isfinite(y).any() else "—"
+        where = (f"violated from {display} = {result.plan.values[bad[0]]:g}"
+                 if bad else "holds at every value")
+        where += f" (lowest {lowest})"
+        parts.append(f"<b>{html.escape(name)}</b>: {where}")
+    return f'<div class="cbf-hint">{"; ".join(parts)}.</div>'
 
 
 class SweepPanel:
@@ -97,7 +125,7 @@ class SweepPanel:
         if result.done < result.total:
             self.button.label = f"Sweeping… {result.done}/{result.total}"
         else:
-            self._finish(self._summary(result))
+            self._finish(summary(result, self.display))
 
     def failed(self, message: str) -> None:
         self._finish(f'<div class="cbf-hint cbf-bad">{html.escape(message)}</div>')
@@ -107,19 +135,6 @@ class SweepPanel:
         self.button.label = AGAIN_LABEL
         self.progress.visible = False
         self.status.content = status
-
-    def _summary(self, result: SweepResult) -> str:
-        """Where each curve first goes below zero (the lesson computed the metric)."""
-        parts = []
-        for name in result.plan.names:
-            y = result.curves[name]
-            below = np.flatnonzero(y < 0)
-            lowest = num(float(np.nanmin(y))) if np.isfinite(y).any() else "—"
-            where = (f"below zero from {self.display} = {result.plan.values[below[0]]:g}"
-                     if len(below) else "never below zero")
-            where += f" (lowest {lowest})"
-            parts.append(f"<b>{html.escape(name)}</b>: {where}")
-        return f'<div class="cbf-hint">{"; ".join(parts)}.</div>'
 
     def remove(self) -> None:
         self.folder.remove()
