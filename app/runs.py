@@ -124,7 +124,8 @@ def check_metrics(wanted: Sequence[str], known: Sequence[str],
     under ``label`` (the option or field the caller used)."""
     for m in wanted:
         if m not in known:
-            raise ParamError(label, f"unknown metric {m!r}; known: " + ", ".join(known))
+            shown = m if len(m) <= 40 else m[:39] + "…"
+            raise ParamError(label, f"unknown metric {shown!r}; known: " + ", ".join(known))
     return list(wanted) or list(known)
 
 

@@ -25,6 +25,7 @@ MIN_DURATION_S = 2.0
 MIN_SAMPLES = 20
 MAX_GAP_S = 0.5  # a longer dropout would make the obstacle teleport in the replay
 MAX_MISSING_FRACTION = 0.10  # of the samples expected at the nominal (median) rate
+MIN_STEP_S = 1e-6  # samples closer than this are no tracker's (and 1/dt would overflow)
 MAX_ABS_COORD_M = 20.0  # larger usually means millimetres, or a tracker's "lost" sentinel
 
 
@@ -190,6 +191,14 @@ def _check_time(t: np.ndarray, line_numbers: list[int], source: str) -> None:
         raise RecordingError(
             f"{source}, line {line_numbers[k + 1]}: t = {t[k + 1]:g} s is not after "
             f"t = {t[k]:g} s on line {line_numbers[k]}; time must be strictly increasing"
+        )
+    close = np.flatnonzero(np.diff(t) < MIN_STEP_S)
+    if close.size:
+        k = int(close[0])
+        raise RecordingError(
+            f"{source}, line {line_numbers[k + 1]}: t = {t[k + 1]:g} s is only "
+            f"{t[k + 1] - t[k]:.3g} s after line {line_numbers[k]}; samples must be at least "
+            f"{MIN_STEP_S:g} s apart"
         )
     duration = t[-1] - t[0]
     if t.size < MIN_SAMPLES or duration < MIN_DURATION_S:

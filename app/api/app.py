@@ -10,8 +10,9 @@ from fastapi import FastAPI, Request, Response
 from lessons import REGISTRY
 
 from .. import jobs
-from ..web.origins import OriginPolicy
+from ..web.origins import OriginPolicy, tell_refused
 from .errors import ApiError
+from .intake import Slots
 from .limits import Limits
 from .routes import (
     add_fallback_routes,
@@ -20,7 +21,7 @@ from .routes import (
     add_recording_routes,
     add_schema_components,
 )
-from .service import Service, Slots
+from .service import Service
 
 SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
 
@@ -48,6 +49,7 @@ def create_app(max_concurrent_runs: int = 2, limits: Limits | None = None,
                               "2022). Parameters, units and ranges come from the lessons.")
     app.state.service = service
     app.state.origins = origins or OriginPolicy(frozenset())
+    app.state.check_host = False  # ``start_api`` sets it: a test client's host is made up
     app.add_exception_handler(ApiError, _api_error)
     app.middleware("http")(_origin_guard)
     add_info_routes(app, service)
@@ -68,10 +70,17 @@ async def _api_error(_request: Request, err: Exception) -> Response:
 async def _origin_guard(request: Request,
                         call_next: Callable[[Request], Awaitable[Response]]) -> Response:
     """A browser page of another site may not make this server work (CSRF): state-changing
-    requests carrying a foreign ``Origin`` are refused before anything is read."""
+    requests carrying a foreign ``Origin`` are refused before anything is read, and no
+    request may name another host (DNS rebinding, ``app.web.origins``)."""
     policy: OriginPolicy = request.app.state.origins
-    if request.method not in SAFE_METHODS and not policy.allows(
-            request.headers.get("origin"), request.headers.get("host")):
+    host = request.headers.get("host")
+    if request.app.state.check_host and not policy.allows_host(host):
+        tell_refused("Host", host or "")
+        return ApiError(403, "this server is not reached under that host name; see the "
+                        "server's --allowed-origin option").response()
+    origin = request.headers.get("origin")
+    if request.method not in SAFE_METHODS and not policy.allows(origin, host):
+        tell_refused("Origin", origin or "")
         return ApiError(403, "requests from this page's origin are not allowed; see the "
                         "server's --allowed-origin option").response()
     return await call_next(request)

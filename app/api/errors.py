@@ -15,6 +15,7 @@ from typing import Any
 from fastapi import Request
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, TypeAdapter, ValidationError
+from starlette.requests import ClientDisconnect
 
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamError, ParamSet
@@ -76,11 +77,14 @@ async def read_body(request: Request, limit: int) -> bytes:
     if length.isdigit() and int(length) > limit:
         raise ApiError(413, f"request body of {length} bytes exceeds {limit} bytes")
     chunks, size = [], 0
-    async for chunk in request.stream():  # without Content-Length: stop reading at the limit
-        size += len(chunk)
-        if size > limit:
-            raise ApiError(413, f"request body of over {limit} bytes; the limit is {limit}")
-        chunks.append(chunk)
+    try:
+        async for chunk in request.stream():  # without Content-Length: stop at the limit
+            size += len(chunk)
+            if size > limit:
+                raise ApiError(413, f"request body of over {limit} bytes; the limit is {limit}")
+            chunks.append(chunk)
+    except ClientDisconnect:  # nobody to answer; not a server error worth a traceback
+        raise ApiError(400, "the client left while sending its request") from None
     return b"".join(chunks)
 
 
@@ -153,8 +157,12 @@ def _refusal(cls: type[Lesson], e: Mapping[str, Any]) -> ApiError:
     if loc[-1:] in (["params"],) and kind in ("model_type", "model_attributes_type"):
         return ApiError(422, "params must be a JSON object of name: value",
                         parameter="params")
+    if loc[-1:] == ["metrics"] and kind == "too_long":
+        return ApiError(413, f"metrics: at most {e.get('ctx', {}).get('max_length')} names",
+                        parameter="metrics")
     if where == "metrics":
-        return ApiError(422, "metrics must be a list of metric names", parameter="metrics")
+        return ApiError(422, "metrics must be a list of metric names (each at most 64 "
+                        "characters)", parameter="metrics")
     return ApiError(422, f"{where or 'body'}: {_short(e.get('msg', 'invalid'))}",
                     parameter=where or None)
 

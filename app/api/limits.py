@@ -16,6 +16,7 @@ class Limits:
     run_cells: int = 4_000_000
     sweep_steps: int = 500_000
     sweep_values: int = 64
+    sweep_metrics: int = 32  # metric names one sweep may ask for (a lesson has at most ~15)
     body_bytes: int = 1024 * 1024
     recording_bytes: int = 8 * 1024 * 1024
     json_depth: int = 16

@@ -98,8 +98,9 @@ def sweep_adapter(cls: type[Lesson], limits: Limits) -> TypeAdapter:
             vary=(Literal[p.name], ...),
             values=(list[field_type(p)], Field(min_length=1, max_length=limits.sweep_values)),
             params=(params_model(cls) | None, None),
-            metrics=(list[str], Field(default_factory=list, description="metrics to report "
-                                      "(default: all)")), **extra))
+            metrics=(list[Annotated[str, Field(max_length=64)]],
+                     Field(default_factory=list, max_length=limits.sweep_metrics,
+                           description="metrics to report (default: all)")), **extra))
     union = Annotated[tuple(branches)[0] if len(branches) == 1 else _union(branches),
                       Field(discriminator="vary")]
     return TypeAdapter(union)

@@ -12,6 +12,7 @@ from fastapi import FastAPI
 
 from ..web.origins import OriginPolicy
 from .app import create_app
+from .connections import GuardedH11, raise_file_limit
 
 
 @dataclass
@@ -63,7 +64,9 @@ def start_api(host: str = "127.0.0.1", port: int = 8000, app: FastAPI | None = N
     if app is None:  # pages of the API's own address may post (its docs' "Try it out")
         policy = origins or OriginPolicy(frozenset())
         app = create_app(origins=policy.with_ports(host, [bound]))
-    config = uvicorn.Config(app, host=host, port=bound,
+    app.state.check_host = True  # served on a port: its Host must name this server
+    raise_file_limit()
+    config = uvicorn.Config(app, host=host, port=bound, http=GuardedH11,
                             log_level="warning", access_log=False)
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]},

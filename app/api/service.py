@@ -3,7 +3,10 @@
 The event loop only reads, validates and answers. Every run executes in the shared job
 runner's worker processes (``app.jobs``), which write their answer to a spool file that is
 streamed back and deleted, so neither a long run nor a 50 MB answer holds up other requests or
-stays in this process's memory. A few runs at a time (``Slots``); more get a quick 503.
+stays in this process's memory; a sweep's table is built on a thread. A few runs at a time
+(``Slots``); more get a quick 503. A sweep's points go through the pool's fair queue
+(``app.fair``): sweeps take turns and leave a worker to single runs and the UI. A client that
+leaves stops its work that has not started (``intake.watch``).
 """
 
 from __future__ import annotations
@@ -13,11 +16,11 @@ import logging
 import os
 import shutil
 import tempfile
-import threading
 import uuid
 import weakref
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager, suppress
+from collections.abc import Mapping
+from concurrent.futures import Future
+from contextlib import suppress
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,61 +33,19 @@ from lessons.core.lesson import MAX_STEPS, Lesson
 from lessons.core.params import ParamError, ParamSet
 from lessons.recording import RecordingError
 
-from .. import jobs, runs
+from .. import fair, jobs, runs
 from .errors import ApiError, param_error, parse_json, read_body, validate
+from .intake import ClientLeft, Slots, require_json, wants_csv, watch
 from .limits import Limits
 from .schemas import given, run_model, sweep_adapter
 
 log = logging.getLogger("cbf_lab.api")
-
-RETRY_AFTER_S = 2  # a typical run takes well under a second; a sweep a few seconds
-
-
-class Slots:
-    """A non-blocking counting semaphore that can say how many slots are taken."""
-
-    def __init__(self, n: int) -> None:
-        self.n, self.active = n, 0
-        self._lock = threading.Lock()
-
-    @contextmanager
-    def take(self) -> Iterator[None]:
-        with self._lock:
-            if self.active >= self.n:
-                raise ApiError(503, f"all {self.n} run slots are busy; retry in "
-                               f"{RETRY_AFTER_S} s", headers={"Retry-After": str(RETRY_AFTER_S)})
-            self.active += 1
-        try:
-            yield
-        finally:
-            with self._lock:
-                self.active -= 1
-
 
 def lesson_class(lesson_id: str) -> type[Lesson]:
     cls = REGISTRY.get(lesson_id)
     if cls is None:
         raise ApiError(404, f"unknown lesson {lesson_id[:40]!r}; known: {', '.join(REGISTRY)}")
     return cls
-
-
-def wants_csv(accept: str) -> bool:
-    """True when the Accept header prefers text/csv to JSON (JSON is the default)."""
-    best = {"csv": 0.0, "json": 0.0}
-    for item in accept.split(",")[:20]:
-        media, *opts = (s.strip() for s in item.split(";"))
-        q = 1.0
-        for opt in opts:
-            if opt.startswith("q="):
-                try:
-                    q = float(opt[2:])
-                except ValueError:
-                    q = 0.0
-        if media in ("text/csv", "text/*"):
-            best["csv"] = max(best["csv"], q)
-        elif media in ("application/json", "application/*", "*/*"):
-            best["json"] = max(best["json"], q)
-    return best["csv"] > best["json"]
 
 
 def _too_many_steps(steps: int, limit: int, what: str) -> ApiError:
@@ -126,11 +87,21 @@ class Service:
         except ParamError as err:
             raise param_error(cls, err) from None
 
+    def _submit(self, fn: Any, cls: type[Lesson], *args: Any, owner: object = None
+                ) -> Future:
+        """A lesson job for the pool now, or, with an ``owner`` (a sweep), in its turn."""
+        where = {"in_process": not jobs.importable(cls)}
+        if owner is None:
+            return self.runner.submit(fn, jobs.LessonRef.of(cls), *args, **where)
+        return fair.queue_of(self.runner).submit(owner, fn, jobs.LessonRef.of(cls), *args,
+                                                 **where)
+
     async def _job(self, fn: Any, cls: type[Lesson], *args: Any) -> Any:
-        """A lesson job in a worker; a lesson's refusal is the client's fault (422/413), any
+        return await self._result(self._submit(fn, cls, *args), cls)
+
+    async def _result(self, future: Future, cls: type[Lesson]) -> Any:
+        """A lesson job's answer; a lesson's refusal is the client's fault (422/413), any
         other failure a bug, logged and answered with a 500."""
-        future = self.runner.submit(fn, jobs.LessonRef.of(cls), *args,
-                                    in_process=not jobs.importable(cls))
         try:
             return await asyncio.wrap_future(future)
         except ParamError as err:
@@ -163,6 +134,7 @@ class Service:
     # -- runs -------------------------------------------------------------------------------------
     async def run(self, lesson_id: str, request: Request) -> Response:
         cls = lesson_class(lesson_id)
+        require_json(request)
         doc = parse_json(await read_body(request, self.limits.body_bytes),
                          self.limits.json_depth)
         req = validate(cls, run_model(cls), doc)
@@ -174,11 +146,14 @@ class Service:
         fmt = "csv" if wants_csv(request.headers.get("accept", "")) else "json"
         path = os.path.join(self.spool, f"{uuid.uuid4().hex}.{fmt}")
         with self.slots.take():
+            future = self._submit(runs.run_to_file, cls, values, fmt, path,
+                                  self.limits.run_cells)
             try:
-                done = await self._job(runs.run_to_file, cls, values, fmt, path,
-                                       self.limits.run_cells)
-            except BaseException:
+                done = await watch(request, self._result(future, cls), [future])
+            except BaseException as err:
                 _unlink(path)
+                if isinstance(err, ClientLeft):
+                    raise ApiError(400, "the client left before its answer") from None
                 raise
         return FileResponse(done.path, media_type=done.media_type,
                             background=BackgroundTask(_unlink, done.path))
@@ -186,6 +161,7 @@ class Service:
     # -- sweeps -----------------------------------------------------------------------------------
     async def sweep(self, lesson_id: str, request: Request) -> Response:
         cls = lesson_class(lesson_id)
+        require_json(request)
         doc = parse_json(await read_body(request, self.limits.body_bytes),
                          self.limits.json_depth)
         req = validate(cls, sweep_adapter(cls, self.limits), doc)
@@ -232,6 +208,10 @@ class Service:
 
     # -- recordings --------------------------------------------------------------------------
     async def upload(self, request: Request) -> dict[str, Any]:
+        with self.slots.take():  # parsing megabytes of CSV is work like a run
+            return await self._upload(request)
+
+    async def _upload(self, request: Request) -> dict[str, Any]:
         raw = await read_body(request, self.limits.recording_bytes)
         try:
             text = raw.decode("utf-8")
@@ -242,6 +222,16 @@ class Service:
         ref = await self.register(text, name)
         out = recording_out(ref)
         return {**out, "expires_in_s": recordings.UPLOAD_TTL_S}
+
+
+def _sweep_answer(lesson_id: str, name: str, base: dict[str, Any], names: list[str],
+                  rows: list[list[Any]], as_csv: bool) -> Response:
+    if as_csv:
+        return Response(runs.sweep_csv(name, names, rows), media_type="text/csv; charset=utf-8")
+    out = [[list(r[0]) if isinstance(r[0], tuple | list) else r[0],
+            *map(runs.finite, r[1:])] for r in rows]
+    return JSONResponse({"lesson": lesson_id, "vary": name, "params": runs.jsonable(base),
+                         "metrics": names, "rows": out})
 
 
 def recording_out(ref: str) -> dict[str, Any]:
