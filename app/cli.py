@@ -6,13 +6,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from lessons import REGISTRY, recordings
 from lessons.core.params import ParamError, ParamSet
 from lessons.recording import RecordingError, load_recording
+from lessons.version import VERSION
 
 from . import jobs
 from .runs import run_csv, run_json_file, run_lesson, show_value, sweep_csv, sweep_table
@@ -24,6 +25,7 @@ EXIT_BAD_INPUT = 2
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="cbf-lab", description="CBF Lab: control barrier "
                                  "functions as safety filters, interactive and headless.")
+    ap.add_argument("--version", action="version", version=f"cbf-lab {VERSION}")
     sub = ap.add_subparsers(dest="command")
     s = sub.add_parser("serve", help="start the web UI and the REST API (default command)")
     s.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
@@ -140,7 +142,7 @@ def _link_host(host: str) -> str:
 def _figures(out: Path) -> int:
     from .figures import generate  # matplotlib is only imported when figures are wanted
 
-    report = generate(out)
+    report = generate(out, progress=_progress_line(sys.stderr))
     for path in report.written:
         print(path)
     for fig, why in report.skipped:
@@ -150,9 +152,22 @@ def _figures(out: Path) -> int:
     return 0
 
 
+def _progress_line(stream: Any) -> Callable[[int, int, str], None]:
+    """Progress for a long command: one line rewritten in place on a terminal, plain lines
+    (one per item) in a log or a pipe."""
+    tty = stream.isatty()
+
+    def show(n: int, total: int, label: str) -> None:
+        text = f"figure {n} of {total}: {label}"
+        stream.write(f"\r\033[K{text}" + ("\n" if n == total else "") if tty else text + "\n")
+        stream.flush()
+    return show
+
+
 def _export(args: argparse.Namespace) -> int:
     from .export import replay_html  # viser is only imported when a replay is wanted
 
+    _out_format(args.out, ("html",))
     values = _values(args.lesson, args.set)
     if not 1.0 <= args.fps <= 60.0:
         raise ParamError("--fps", f"{args.fps:g} is out of range; allowed: 1 to 60")
@@ -206,12 +221,25 @@ def _user_file(params: ParamSet, assignment: str) -> str:
     return f"{name}={ref}"
 
 
+def _out_format(out: Path | None, allowed: Sequence[str]) -> str | None:
+    """The format ``--out`` asks for by its extension; a name without one of ``allowed``
+    is refused before anything runs, so a long run is never written in the wrong form."""
+    if out is None:
+        return None
+    fmt = out.suffix.lower().lstrip(".")
+    if fmt not in allowed:
+        got = f"'{out.suffix}'" if out.suffix else "no extension"
+        raise ParamError("--out", f"{out.name} has {got}; the format follows the extension: "
+                         + " or ".join(f".{a}" for a in allowed))
+    if out.is_dir():
+        raise ParamError("--out", f"{out} is a folder; name a file")
+    return fmt
+
+
 def _run(args: argparse.Namespace) -> int:
+    fmt = _out_format(args.out, ("csv", "json"))
     lesson = run_lesson(args.lesson, _values(args.lesson, args.set))
-    if args.out and args.out.suffix.lower() == ".json":
-        text = run_json_file(lesson)
-    else:
-        text = run_csv(lesson)
+    text = run_json_file(lesson) if fmt == "json" else run_csv(lesson)
     if args.out:
         args.out.write_text(text)
         m = lesson.metrics()
@@ -237,6 +265,7 @@ def _sweep(args: argparse.Namespace) -> int:
     if not raw:
         raise ParamError(name, "--vary needs at least one value")
     values = [param.parse(t) for t in raw]
+    fmt = _out_format(args.out, ("csv", "json"))
     base = _values(args.lesson, args.set)
     if args.workers is not None:
         jobs.configure(args.workers)

@@ -25,8 +25,10 @@ import viser
 
 from lessons.core.lesson import Lesson
 from lessons.core.scene import BLACK, Label, Scene
+from lessons.version import VERSION
 
 from .jobs import LessonRef
+from .runs import show_value
 from .ui.scene.backdrop import Backdrop
 from .ui.scene.camera import Canvas, camera_pose
 from .ui.scene.renderer import SceneRenderer
@@ -93,7 +95,11 @@ def replay_html(cls: type[Lesson], values: Mapping[str, Any], fps: float = 20.0,
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
     title = html.escape(f"CBF Lab · {cls.title}")
-    return page.replace("<title>Viser</title>", f"<title>{title}</title>", 1)
+    made = html.escape(f"made by CBF Lab {VERSION}: cbf-lab export {cls.id} "
+                       + " ".join(f"--set {k}={show_value(v)}" for k, v in lesson.p.items()))
+    return page.replace("<title>Viser</title>",
+                        f"<title>{title}</title>\n<meta name=\"generator\" content=\"{made}\">",
+                        1)
 
 
 def replay_file(ref: LessonRef, values: Mapping[str, Any], fps: float = 20.0

@@ -39,7 +39,37 @@ def out(tmp_path_factory) -> Path:
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert time.perf_counter() - t0 < 60, "figures must stay cheap to regenerate"
+    COMMAND_LOG["stderr"] = r.stderr
     return path
+
+
+COMMAND_LOG: dict[str, str] = {}
+
+
+def test_the_command_shows_progress_as_plain_lines_in_a_log(out):
+    """It used to print nothing for 20 s; into a pipe it says each figure on its own line."""
+    n = len(figures.FIGURES)
+    lines = [x for x in COMMAND_LOG["stderr"].splitlines() if x.startswith("figure ")]
+    assert lines == [f"figure {k} of {n}: Figure {s.number} ({s.lesson})"
+                     for k, s in enumerate(figures.FIGURES, 1)]
+    assert "\r" not in COMMAND_LOG["stderr"]
+
+
+def test_on_a_terminal_progress_is_one_line_rewritten():
+    import io
+
+    from app.cli import _progress_line
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    term = Terminal()
+    show = _progress_line(term)
+    show(1, 2, "Figure 3 (phase-plane)")
+    show(2, 2, "Figure 4 (disk-2d)")
+    assert term.getvalue() == ("\r\033[Kfigure 1 of 2: Figure 3 (phase-plane)"
+                               "\r\033[Kfigure 2 of 2: Figure 4 (disk-2d)\n")
 
 
 def png_size(path: Path) -> tuple[int, int]:

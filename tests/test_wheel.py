@@ -9,6 +9,7 @@ builds once per test session.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -93,3 +94,37 @@ def test_figures_and_serve_work_from_the_wheel(installed, tmp_path):
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(20) == 0
+
+
+def test_a_class_starts_from_a_folder_with_an_app_package_of_its_own(installed, tmp_path):
+    """A teacher's course folder may hold its own ``app/``: the supervisor's workers must run
+    the installed CBF Lab, not import the current folder's ``app`` ("No module named
+    'app.hosting'")."""
+    from app.hosting import procs, proxy
+    from tests.needs import missing
+
+    if proxy.find_nginx() is None:
+        missing("nginx is not installed (apt-get install nginx)")
+    (tmp_path / "app").mkdir()
+    (tmp_path / "app" / "__init__.py").write_text("# someone else's app\n")
+    port = procs.free_port()
+    log = tmp_path / "class.log"
+    with open(log, "wb") as out:
+        proc = subprocess.Popen([str(installed / "cbf-lab"), "serve", "--workers", "2",
+                                 "--port", str(port), "--api-port", "0"], cwd=tmp_path,
+                                env=_env(tmp_path), stdout=out, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not procs.answers("127.0.0.1", port, "/api/health", timeout=1.0):
+            assert proc.poll() is None, log.read_text()[-3000:]
+            assert time.monotonic() < deadline, "the class did not start"
+            time.sleep(0.3)
+        assert "cbf-lab/app.js" in httpx.get(f"http://127.0.0.1:{port}/", timeout=10).text
+        assert "No module named" not in log.read_text()
+    finally:
+        tree = procs.descendants(proc.pid)
+        proc.send_signal(signal.SIGTERM)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(30)
+        procs.kill_all([proc.pid, *tree])

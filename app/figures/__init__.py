@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import html
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -101,14 +101,18 @@ def render(spec: FigureSpec, runs: Runs, out: Path) -> Entry:
     return Entry(spec, note, commands, time.perf_counter() - t0)
 
 
-def generate(out: Path | str = "figures") -> Report:
-    """Write every figure whose lesson is registered, and index.html listing them."""
+def generate(out: Path | str = "figures",
+             progress: Callable[[int, int, str], None] | None = None) -> Report:
+    """Write every figure whose lesson is registered, and index.html listing them.
+    ``progress(n, total, label)`` is told before each figure is made (some take seconds)."""
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report, runs = Report(), Runs()
-    for spec in FIGURES:
+    for n, spec in enumerate(FIGURES, 1):
         label = f"Figure {spec.number}"
+        if progress is not None:
+            progress(n, len(FIGURES), f"{label} ({spec.lesson})")
         if spec.lesson not in REGISTRY:
             report.skipped.append((label, f"lesson {spec.lesson!r} is not in the registry"))
             continue

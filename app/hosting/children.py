@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -88,14 +87,14 @@ class Launcher:
 
     def ui_argv(self, host: str, port: str) -> list[str]:
         jobs_each = max(1, (os.cpu_count() or 1) // self.config.workers)
-        return [sys.executable, "-m", "app.hosting.worker", "ui", "--host", host,
+        return [*procs.WORKER, "ui", "--host", host,
                 "--port", port, "--api-url", self.api_url(), "--jobs", str(jobs_each),
                 *self._common()]
 
     def argv(self, child: Child) -> list[str]:
         if child.role == "ui":
             return self.ui_argv(child.host, str(child.port))
-        return [sys.executable, "-m", "app.hosting.worker", "api", "--host", child.host,
+        return [*procs.WORKER, "api", "--host", child.host,
                 "--port", str(child.port), *self._common()]
 
     def popen(self, argv: list[str], stdin: Any = subprocess.DEVNULL) -> subprocess.Popen:

@@ -9,9 +9,14 @@ import http.client
 import os
 import signal
 import socket
+import sys
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+
+# How the supervisor starts its children: ``-P`` keeps the current folder off sys.path, so a
+# class started from a folder that has an ``app/`` of its own still runs the installed one.
+WORKER = (sys.executable, "-P", "-m", "app.hosting.worker")
 
 
 def free_port(host: str = "127.0.0.1") -> int:

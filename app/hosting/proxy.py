@@ -15,10 +15,10 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
+from . import procs
 from .nginx_conf import Site, standalone_conf
 
 INSTALL_HINT = ("nginx is needed for --workers > 1: install it as root with "
@@ -98,7 +98,7 @@ class Nginx:
 
     def start(self) -> None:
         self.check()
-        argv = [sys.executable, "-m", "app.hosting.worker", "exec", "--",
+        argv = [*procs.WORKER, "exec", "--",
                 *self._args("-g", "daemon off;")]
         self.proc = subprocess.Popen(argv, env=self.env, start_new_session=True,
                                      stdin=subprocess.DEVNULL)

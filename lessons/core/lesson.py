@@ -217,7 +217,11 @@ class Lesson(ABC):
         return self.history
 
     def metadata(self) -> dict[str, Any]:
-        return {"lesson": self.id, **self.p}
+        """What a file of this run records first: the code's version, the lesson, every
+        parameter."""
+        from ..version import VERSION
+
+        return {"cbf_lab_version": VERSION, "lesson": self.id, **self.p}
 
     def infeasible_count(self) -> int:
         return sum(1 for s in self.history.status if s in BAD)
