@@ -21,7 +21,6 @@ from fastapi import Request
 from .errors import ApiError
 
 RETRY_AFTER_S = 2  # a typical run takes well under a second; a sweep a few seconds
-POLL_S = 0.25  # how often a waiting request checks that its client is still there
 T = TypeVar("T")
 
 
@@ -79,18 +78,18 @@ class ClientLeft(Exception):
 
 async def watch(request: Request, work: Awaitable[T], futures: Iterable[Future] = ()) -> T:
     """``await work``, unless the client disconnects first: then ``futures`` (the jobs of this
-    request) are cancelled, those not started never run, and ``ClientLeft`` is raised."""
+    request) are cancelled, those not started never run, and ``ClientLeft`` is raised. (Once
+    the body is read, the next thing the server can tell the app is that the client left.)"""
     task = asyncio.ensure_future(work)
+    gone = asyncio.ensure_future(request.receive())
     try:
-        while True:
-            done, _ = await asyncio.wait({task}, timeout=POLL_S)
-            if done:
-                return task.result()
-            if await request.is_disconnected():
-                for f in futures:
-                    f.cancel()
-                task.cancel()
-                raise ClientLeft
+        done, _ = await asyncio.wait({task, gone}, return_when=asyncio.FIRST_COMPLETED)
+        if task in done:
+            return task.result()
+        for f in futures:
+            f.cancel()
+        raise ClientLeft
     finally:
-        if not task.done():
-            task.cancel()
+        for t in (task, gone):
+            if not t.done():
+                t.cancel()

@@ -170,16 +170,14 @@ class Service:
         name, values = req.vary, list(req.values)
         self._sweep_steps(cls, base, name, values)
         as_csv = wants_csv(request.headers.get("accept", ""))
+        metrics = list(dict.fromkeys(req.metrics))  # a name asked twice is one column
         with self.slots.take():
-            names, rows, verdicts = await self._sweep_now(cls, base, name, values,
-                                                          req.metrics)
-        if as_csv:
-            return Response(runs.sweep_csv(name, names, rows, verdicts),
-                            media_type="text/csv; charset=utf-8")
-        out = [[list(r[0]) if isinstance(r[0], tuple | list) else r[0],
-                *map(runs.finite, r[1:])] for r in rows]
-        return JSONResponse({"lesson": cls.id, "vary": name, "params": runs.jsonable(base),
-                             "metrics": names, "rows": out, "verdicts": verdicts})
+            names, rows, verdicts = await self._sweep_now(cls, base, name, values, metrics,
+                                                          request)
+        # the table is built on a thread: nothing a client asks for is serialized on the
+        # event loop that every request (and, in one process, every tab) shares
+        return await asyncio.to_thread(_sweep_answer, cls.id, name, base, names, rows,
+                                       verdicts, as_csv)
 
     def _sweep_steps(self, cls: type[Lesson], base: dict[str, Any], name: str,
                      values: list[Any]) -> int:
@@ -192,7 +190,7 @@ class Service:
         return sum(steps)
 
     async def _sweep_now(self, cls: type[Lesson], base: dict[str, Any], name: str,
-                         values: list[Any], metrics: list[str]
+                         values: list[Any], metrics: list[str], request: Request
                          ) -> tuple[list[str], list[list[Any]], list[str]]:
         if metrics:
             known = await self._job(runs.probe_metrics, cls, {**base, name: values[0]})
@@ -200,8 +198,18 @@ class Service:
                 runs.check_metrics(metrics, known)
             except ParamError as err:
                 raise ApiError(422, str(err), parameter=err.name) from None
-        results = await asyncio.gather(*(self._job(jobs.lesson_metrics, cls, {**base, name: v})
-                                         for v in values))
+        owner = object()  # this sweep's turn in the fair queue
+        futures = [self._submit(jobs.lesson_metrics, cls, {**base, name: v}, owner=owner)
+                   for v in values]
+        try:
+            results = await watch(request, asyncio.gather(
+                *(self._result(f, cls) for f in futures)), futures)
+        except ClientLeft:
+            raise ApiError(400, "the client left before its answer") from None
+        except BaseException:
+            for f in futures:  # one point failed: the others need not run
+                f.cancel()
+            raise
         table = list(zip(values, results, strict=True))
         names = list(metrics) or list(table[0][1])
         return names, runs.sweep_rows(table, names), runs.sweep_verdicts(cls, table)
@@ -225,13 +233,14 @@ class Service:
 
 
 def _sweep_answer(lesson_id: str, name: str, base: dict[str, Any], names: list[str],
-                  rows: list[list[Any]], as_csv: bool) -> Response:
+                  rows: list[list[Any]], verdicts: list[str], as_csv: bool) -> Response:
     if as_csv:
-        return Response(runs.sweep_csv(name, names, rows), media_type="text/csv; charset=utf-8")
+        return Response(runs.sweep_csv(name, names, rows, verdicts),
+                        media_type="text/csv; charset=utf-8")
     out = [[list(r[0]) if isinstance(r[0], tuple | list) else r[0],
             *map(runs.finite, r[1:])] for r in rows]
     return JSONResponse({"lesson": lesson_id, "vary": name, "params": runs.jsonable(base),
-                         "metrics": names, "rows": out})
+                         "metrics": names, "rows": out, "verdicts": verdicts})
 
 
 def recording_out(ref: str) -> dict[str, Any]:
