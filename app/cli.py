@@ -15,7 +15,7 @@ from lessons.core.params import ParamError, ParamSet
 from lessons.recording import RecordingError, load_recording
 from lessons.version import VERSION
 
-from . import jobs
+from . import claims_cli, jobs
 from .runs import run_csv, run_json_file, run_lesson, show_value, sweep_csv, sweep_table
 from .web.origins import OriginError, OriginPolicy
 
@@ -63,6 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     s.add_argument("--out", type=Path, required=True, help="the HTML file to write")
     s.add_argument("--fps", type=float, default=20.0, help="replay frames per simulated second")
+    claims_cli.add_parser(sub)
     s = sub.add_parser("figures", help="regenerate the article's simulated figures (PNG + SVG)")
     s.add_argument("--out", type=Path, default=Path("figures"),
                    help="output directory (default figures/)")
@@ -88,6 +89,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _figures(args.out)
         if command == "export":
             return _export(args)
+        if command == "claims":
+            return claims_cli.main(args)
     except ParamError as err:
         print(f"cbf-lab: bad parameter {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from .claims import text as claims_text
+from .claims.planar import DISK_2D as CLAIMS
 from .core.barriers import Distance, Row, SquaredDistance
 from .core.conditions import ALPHAS, Condition
 from .core.lesson import Comparison, Lesson, Plot
@@ -81,7 +83,8 @@ class Disk2D(Lesson):
     title = "2 · 2D disk: obstacle avoidance"
     summary = ("A 2-D single integrator driven to a target by a P controller, filtered by the CBF "
                "of eq. (6) around a disk (eqs. 7-8, Figures 4-5); the QP drawn in control space.")
-    text = TEXT
+    text = claims_text(TEXT, CLAIMS)
+    claims = CLAIMS
     PARAMS = (
         Param("gamma", 1.0, "CBF gain: smaller keeps a wider berth", "1/s", min=0.01,
               max=200.0, label="γ"),
@@ -128,6 +131,10 @@ class Disk2D(Lesson):
         self.filter = SafetyFilter(2, 1, -self.p["u_max"], self.p["u_max"])
         self.u_des = np.zeros(2)
         self.u = np.zeros(2)
+        # Steps where the barrier row is active, and where the answer is not the plain
+        # projection of u_des onto the half-plane (the input box shaped it too).
+        self.n_row_active = 0
+        self.n_box_shaped = 0
 
     def _configure(self) -> None:
         p = self.p
@@ -147,10 +154,23 @@ class Disk2D(Lesson):
         res = self.filter.enforce(self.u_des, [row])
         self.live.rows, self.live.result = [row], res
         self.u = res.u
+        self._count_shape(row, res.u)
         dist = math.dist(self.x, self.barrier.center) - self.p["radius"]
         self.history.append((self.t, *self.x, *self.u_des, *res.u, row.h, dist, 1e3 * dist,
                              res.time_us), res.status)
         self.x = self.system.step(self.x, res.u, self.p["dt"])
+
+    def _count_shape(self, row: Row, u: np.ndarray) -> None:
+        """Whether the row acted and whether u* is the half-plane projection of u_des alone:
+        with the box active it is the projection onto box ∩ half-plane instead."""
+        a, b = np.asarray(row.lg_h, float), float(row.b)
+        short = b - float(a @ self.u_des)
+        if short <= 0.0:
+            return
+        self.n_row_active += 1
+        projection = self.u_des + short / float(a @ a) * a
+        if float(np.max(np.abs(projection - u))) > 1e-6 * max(1.0, self.p["u_max"]):
+            self.n_box_shaped += 1
 
     def trail(self) -> np.ndarray:
         return self.history.points("x", "y")
@@ -216,6 +236,8 @@ class Disk2D(Lesson):
                                                   dist_min_mm="gap_mm")}
         if len(self.history):
             out["final_error"] = float(np.linalg.norm(self.x - self.target))
+            out["row_active_steps"] = float(self.n_row_active)
+            out["box_shaped_steps"] = float(self.n_box_shaped)
         return self.judged(out)
 
 

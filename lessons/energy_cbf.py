@@ -16,7 +16,10 @@ import math
 
 import numpy as np
 
+from .claims import text as claims_text
+from .claims.arms import ENERGY_CBF as CLAIMS
 from .core.barriers import SquaredDistance
+from .core.chatter import variation_per_s
 from .core.conditions import CONDITIONS, CONTINUOUS, Condition
 from .core.energy_barrier import ArmState, EnergyBarrier
 from .core.lesson import Comparison, Lesson, Plot
@@ -103,7 +106,8 @@ class EnergyCBF(Lesson):
     summary = ("Full Lagrangian PUMA 560 dynamics with a velocity-tracking controller: the "
                "kinematic CBF fails for large γ, the energy-based CBF of eq. (14) holds; under "
                "the discrete condition (a second-order cone) for every γ (Figures 8-9).")
-    text = TEXT
+    text = claims_text(TEXT, CLAIMS)
+    claims = CLAIMS
     PARAMS = (
         Param("mode", "energy", "filter of the solid robot", kind="choice", choices=MODES),
         Param("condition", CONTINUOUS, "barrier condition of both filters: the article's "
@@ -376,4 +380,8 @@ class EnergyCBF(Lesson):
                 if np.all(np.isfinite(col)):
                     out[f"h_min_{m}"] = float(col.min())
                     out[f"gap_min_mm_{m}"] = float(h[f"gap_mm_{m}"].min())
+            # Chattering of the solid robot's command over the last second (all six joints).
+            cmd = np.column_stack([h[f"qdot_cmd{i}"] for i in range(1, 7)])
+            out["cmd_variation_per_s"] = variation_per_s(h["t"], cmd)
+            out["q1_final"] = float(h["q1"][-1])
         return self.judged(out)

@@ -23,6 +23,8 @@ from scipy.linalg.lapack import dposv
 from scipy.signal import savgol_filter
 
 from . import recordings
+from .claims import text as claims_text
+from .claims.replay import HUMAN_REPLAY as CLAIMS
 from .core.barriers import Row
 from .core.conditions import CONDITIONS, DISCRETE, Condition
 from .core.diagnosis import CONFLICT, NO_AUTHORITY, infeasible_reason
@@ -133,7 +135,8 @@ class HumanReplay(Lesson):
     summary = ("A cobot traces a line while a person carries a box past it (replayed 100 Hz "
                "motion capture); second-order CBF h(d, ḋ) of eq. (17) in QP (18), actuation "
                "delay with a predictor, Savitzky-Golay differentiation (Figures 12-14).")
-    text = TEXT
+    text = claims_text(TEXT, CLAIMS)
+    claims = CLAIMS
     PARAMS = (
         Param("gamma", 3.0, "CBF gain γ", "1/s", min=0.05, max=100.0, label="γ"),
         Param("a_max", 6.0, "braking acceleration a_max assumed in h(d, ḋ)", "m/s²",

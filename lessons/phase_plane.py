@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .claims import text as claims_text
+from .claims.planar import PHASE_PLANE as CLAIMS
 from .core.barriers import (
     AxisLower,
     AxisUpper,
@@ -11,6 +13,7 @@ from .core.barriers import (
     Row,
     UpperPositionBraking,
 )
+from .core.chatter import variation_per_s
 from .core.conditions import ALPHAS, CONDITIONS, Condition
 from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
@@ -95,7 +98,8 @@ class PhasePlane(Lesson):
     title = "1 · Phase plane: bounded double integrator"
     summary = ("A double integrator kept inside position, velocity and input bounds by four "
                "CBFs (eq. 5); the safe set of Figure 2 and trajectories for several γ (Figure 3).")
-    text = TEXT
+    text = claims_text(TEXT, CLAIMS)
+    claims = CLAIMS
     PARAMS = (
         Param("gamma", 5.0, "CBF gain: larger lets the state approach the boundary faster",
               "1/s", min=0.01, max=200.0, label="γ"),
@@ -243,4 +247,7 @@ class PhasePlane(Lesson):
             out["margin_to_p_min"] = float(h["p"].min() - self.p["p_min"])
             out["margin_to_p_max"] = float(self.p["p_max"] - h["p"].max())
             out["gap_min_mm"] = float(h["gap_mm"].min())
+            # Chattering: how much the held input still jumps over the last second.
+            out["u_variation_per_s"] = variation_per_s(h["t"], h["u"])
+            out["p_D"], out["p_d"] = self.braking_points()
         return self.judged(out)

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from .claims import text as claims_text
+from .claims.arms import PUMA_WRIST as CLAIMS
 from .core.barriers import Row, SquaredDistance
 from .core.conditions import ALPHAS, Condition
 from .core.lesson import Comparison, Lesson, Plot
@@ -82,7 +84,8 @@ class PumaWrist(Lesson):
     title = "3 · PUMA 560 wrist: kinematic CBF"
     summary = ("The PUMA 560 wrist-center sphere avoids a spherical obstacle with the kinematic "
                "CBF of eq. (9), solved as QP (12) on joint velocities (Figures 6-7).")
-    text = TEXT
+    text = claims_text(TEXT, CLAIMS)
+    claims = CLAIMS
     PARAMS = (
         Param("gamma", 5.0, "CBF gain", "1/s", min=0.01, max=200.0, label="γ"),
         *WRIST_SCENE,

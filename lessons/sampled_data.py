@@ -20,6 +20,8 @@ from collections import deque
 
 import numpy as np
 
+from .claims import text as claims_text
+from .claims.sampled import SAMPLED_DATA as CLAIMS
 from .core import scene as sc
 from .core.barriers import Row, UpperPositionBraking
 from .core.conditions import CONDITIONS, CONTINUOUS, Condition
@@ -77,7 +79,8 @@ class SampledData(Lesson):
     summary = ("Lesson 1's cart under a digital filter that samples every T and acts τ late "
                "with a zero-order hold: the continuous condition runs into the wall at long "
                "periods, the discrete-time condition (ref. [10]) holds at every period.")
-    text = TEXT
+    text = claims_text(TEXT, CLAIMS)
+    claims = CLAIMS
     PARAMS = (
         Param("condition", CONTINUOUS, "barrier condition: the article's ḣ ≥ −γh at each sample "
               "(continuous), or h ≥ (1 − min(γT, 1))·h(x̂) over the whole held period, x̂ "

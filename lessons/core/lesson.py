@@ -17,6 +17,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from .barriers import Row
+from .claims import Claim
 from .diagnosis import REASONS
 from .params import Param, ParamError, ParamSet
 from .records import History
@@ -128,6 +129,8 @@ class Lesson(ABC):
     sweep_variants: ClassVar[dict[str, dict[str, Any]]] = {"current settings": {}}
     # What "below zero" means here (sweeps, summaries, guides and tests judge with it).
     tolerance: ClassVar[Tolerance | None] = None
+    # The sentences the lesson states as facts, each checked against its runs (claims.py).
+    claims: ClassVar[tuple[Claim, ...]] = ()
     # Lessons with a ``reason`` column write these codes on infeasible steps (diagnosis.py).
     reasons: ClassVar[dict[int, str]] = REASONS
 

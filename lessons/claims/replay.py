@@ -1,0 +1,88 @@
+"""Claims of lesson 5 (human replay). Its runs cost seconds each, so the claims share seven."""
+
+from __future__ import annotations
+
+from ..core.claims import Claim, above, below, between, holds, larger, run, violated
+
+HR = "human-replay"
+HR_G3, HR_G1, HR_G10 = run(HR), run(HR, gamma=1.0), run(HR, gamma=10.0)
+HR_CONT = run(HR, condition="continuous")
+HR_BLIND = run(HR, predictor=False)
+HR_NOW, HR_NOW_BLIND = run(HR, delay=0.0), run(HR, delay=0.0, predictor=False)
+
+HUMAN_REPLAY = (
+    Claim("hr-fig13", HR,
+          "A larger $\\gamma$ lets the arm work closer to the box for longer: it spends "
+          "{t1:.1f} s within 8 cm of it at $\\gamma = 1$, {t3:.1f} s at $\\gamma = 3$ and "
+          "{t10:.1f} s at $\\gamma = 10$, and every run keeps the true clearance positive "
+          "(closest {c1:.1f}, {c3:.1f} and {c10:.1f} mm). The closest approach is not "
+          "ordered by $\\gamma$: it is decided in the moments the box is pushed at the arm, "
+          "where the joint limits, not $\\gamma$, bound the retreat ({k10:.0f} conflict steps "
+          "at $\\gamma = 10$).",
+          (HR_G1, HR_G3, HR_G10),
+          lambda ms: {"t1": ms[0]["time_near_s"], "t3": ms[1]["time_near_s"],
+                      "t10": ms[2]["time_near_s"], "c1": ms[0]["gap_min_mm"],
+                      "c3": ms[1]["gap_min_mm"], "c10": ms[2]["gap_min_mm"],
+                      "k10": ms[2]["infeasible_conflict"]},
+          lambda n, tol: (larger(n["t3"], n["t1"], "seconds near the box, γ = 3 vs 1"),
+                          larger(n["t10"], n["t1"], "seconds near the box, γ = 10 vs 1"),
+                          *(holds(tol, n[k], f"closest [mm], {k}") for k in ("c1", "c3", "c10")),
+                          above(n["k10"], 1.0, "conflict steps at γ = 10")),
+          "Fig. 13"),
+    Claim("hr-discrete", HR,
+          "In its discrete form (the default) the filter finds no admissible input on only "
+          "{n:.0f} of {steps:.0f} steps, each of them a conflict: the person pushes the box "
+          "at the arm faster than the joint limits let it retreat.",
+          (HR_G3,),
+          lambda ms: {"n": ms[0]["infeasible_steps"], "steps": ms[0]["steps"],
+                      "nc": ms[0]["infeasible_conflict"],
+                      "na": ms[0]["infeasible_no_authority"]},
+          lambda n, tol: (below(n["n"], 30.0, "infeasible steps, discrete"),
+                          larger(n["nc"], n["na"], "conflicts vs rows without authority")),
+          ""),
+    Claim("hr-gamma1", HR,
+          "At $\\gamma = 1$ there are more, for another reason: of {n:.0f} infeasible steps, "
+          "{na:.0f} have a violated row without authority (the gap opening, $\\dot d > 0$, "
+          "where no input acts on $h$) and {nc:.0f} are conflicts.",
+          (HR_G1,),
+          lambda ms: {"n": ms[0]["infeasible_steps"], "na": ms[0]["infeasible_no_authority"],
+                      "nc": ms[0]["infeasible_conflict"]},
+          lambda n, tol: (larger(n["na"], n["nc"], "rows without authority vs conflicts"),),
+          ""),
+    Claim("hr-continuous", HR,
+          "Written as a continuous condition the filter finds no admissible input on {n:.0f} "
+          "steps ({pct:.1f} % of the replay), all {nc:.0f} of them conflicts with the joint "
+          "limits: near $\\dot d = 0$ the row's input coefficient is small but not zero, so "
+          "meeting it would take more joint acceleration than allowed. A further {unc:.0f} "
+          "steps carry an opening-branch row that no input changes (counted as uncontrolled), "
+          "and the true clearance stays {gap:.1f} mm.",
+          (HR_CONT,),
+          lambda ms: {"n": ms[0]["infeasible_steps"], "steps": ms[0]["steps"],
+                      "pct": 100 * ms[0]["infeasible_steps"] / ms[0]["steps"],
+                      "nc": ms[0]["infeasible_conflict"], "unc": ms[0]["uncontrolled_steps"],
+                      "gap": ms[0]["gap_min_mm"]},
+          lambda n, tol: (larger(n["nc"], n["n"] - n["nc"], "conflicts vs other reasons"),
+                          between(n["pct"], 0.2, 1.0, "infeasible steps [%]"),
+                          above(n["unc"], 10.0, "uncontrolled steps"),
+                          holds(tol, n["gap"], "closest [mm], continuous")),
+          ""),
+    Claim("hr-fig14", HR,
+          "With the actuation delay $\\tau$ = 0.1 s the predictor keeps the arm {gp:.1f} mm "
+          "clear; without it the arm runs {over:.0f} mm into the box's safety radius.",
+          (HR_G3, HR_BLIND),
+          lambda ms: {"gp": ms[0]["gap_min_mm"], "over": -ms[1]["gap_min_mm"],
+                      "gn": ms[1]["gap_min_mm"]},
+          lambda n, tol: (holds(tol, n["gp"], "closest [mm], predictor on"),
+                          violated(tol, n["gn"], "closest [mm], predictor off")),
+          "Fig. 14"),
+    Claim("hr-predictor-now", HR,
+          "Even at $\\tau = 0$ the predictor changes the run (closest {a:.1f} mm with it, "
+          "{b:.1f} mm without, {d:.1f} mm apart, well beyond the 1 mm the lesson can "
+          "resolve): besides the delay, it extrapolates the 100 Hz obstacle samples to the "
+          "4 ms control instants.",
+          (HR_NOW, HR_NOW_BLIND),
+          lambda ms: {"a": ms[0]["gap_min_mm"], "b": ms[1]["gap_min_mm"],
+                      "d": abs(ms[0]["gap_min_mm"] - ms[1]["gap_min_mm"])},
+          lambda n, tol: (above(n["d"], tol.value, "difference of the closest approaches [mm]"),),
+          ""),
+)
