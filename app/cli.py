@@ -112,7 +112,7 @@ def _serve(host: str, port: int, api_port: int, allowed: Sequence[str] = ()) -> 
     origins = OriginPolicy.for_ports(host, [port], allowed)
     api = start_api(host, api_port, origins=origins)
     api_url = f"http://{_link_host(host)}:{api.port}"
-    print(f"UI: http://{host}:{port}  API: {api_url}/docs", flush=True)
+    print(f"API: {api_url}/docs", flush=True)  # the UI's address once it is served
     try:
         from .ui.server import serve  # viser is only imported when the UI is wanted
 
@@ -279,7 +279,7 @@ def _sweep(args: argparse.Namespace) -> int:
         print("  ".join([f"{show_value(r[0]):>16}", *(f"{x:>16.6g}" for x in r[1:]),
                          f"{verdict:>16}"]))
     if args.out:
-        if args.out.suffix.lower() == ".json":
+        if fmt == "json":
             shown = [[show_value(r[0]), *r[1:]] for r in rows]
             args.out.write_text(json.dumps({"vary": name, "metrics": metrics, "rows": shown,
                                             "verdicts": verdicts}))

@@ -484,7 +484,7 @@ def test_serve_starts_the_api_beside_the_ui(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "app.ui.server", types.SimpleNamespace(serve=fake_serve))
     assert main(["serve", "--port", "8089", "--api-port", "0"]) == 0
     assert seen["health"] == 200 and (seen["host"], seen["port"]) == ("127.0.0.1", 8089)
-    assert seen["line"].startswith("UI: http://127.0.0.1:8089  API: http://127.0.0.1:")
+    assert seen["line"].startswith("API: http://127.0.0.1:")
 
 
 @pytest.mark.skipif("energy-cbf" not in REGISTRY, reason="needs the energy-cbf lesson")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 import subprocess
 import sys
 
@@ -107,3 +108,22 @@ def test_a_users_own_recording_file_is_read_on_the_command_line(tmp_path, capsys
 def test_serve_takes_allowed_origins_and_refuses_bad_ones(capsys):
     assert main(["serve", "--allowed-origin", "ftp://x", "--port", "0"]) == 2
     assert "an origin is http(s)://host[:port]" in capsys.readouterr().err
+
+
+def test_serve_refuses_a_busy_port_instead_of_serving_another(capsys):
+    """viser used to move on to the next free port while the command had printed the one
+    asked for (and allowed only its origin): now it refuses, naming the port, and stops the
+    API it had started."""
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["serve", "--port", str(port), "--api-port", "0"]) == 2
+    out = capsys.readouterr()
+    assert f"port {port} on 127.0.0.1 is in use" in out.err and "--port" in out.err
+    assert "CBF Lab running at" not in out.out
+    api = re.search(r"API: http://127.0.0.1:(\d+)/docs", out.out)
+    with socket.socket() as again:  # the API's port was released
+        again.bind(("127.0.0.1", int(api.group(1))))

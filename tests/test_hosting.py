@@ -285,14 +285,28 @@ def test_stopping_leaves_no_process_and_no_port(tmp_path, how):
         assert c.port in ports and len(c.workers()) == 2
         nginx_dir = _nginx_prefix(tree)
         assert (nginx_dir / "nginx.pid").exists()
+        wait_until(lambda: _spare_with_a_pool(c), 60, "a spare worker with its job pool")
+        tree, ports = _processes_and_ports(c)
         c.proc.send_signal(getattr(signal, how))
         c.proc.wait(30)
         _assert_nothing_left(tree, ports, c.port)
         if how == "SIGINT":
-            assert "stopping CBF Lab" in c.log.read_text()
+            log = c.log.read_text()
+            assert "stopping CBF Lab" in log
+            assert "leaked semaphore" not in log  # a stopped spare used to leak its pool's
         else:  # killed outright, it could not delete its folder: the next start does
             assert nginx_dir in proxy.remove_stale()
         assert not nginx_dir.exists()
+
+
+def _spare_with_a_pool(c: Running) -> bool:
+    """A spare UI worker (``--port -``, waiting for its port) whose job pool has started."""
+    for pid in procs.descendants(c.proc.pid):
+        with contextlib.suppress(OSError):
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            if b"ui" in cmd and cmd[cmd.index(b"--port") + 1] == b"-":
+                return len(procs.descendants(pid)) >= 2  # its tracker and a pool worker
+    return False
 
 
 def _nginx_prefix(tree: list[int]) -> Path:

@@ -71,6 +71,18 @@ def _until_stopped() -> None:
             time.sleep(1.0)
 
 
+def _port_from_supervisor() -> str:
+    """A spare's port, read from stdin; "" when the supervisor stops it first (SIGTERM while
+    it waits must still end through ``jobs.shutdown``, not kill it on the spot)."""
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return sys.stdin.readline().strip()
+    except KeyboardInterrupt:
+        return ""
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _origins(args: argparse.Namespace) -> Any:
     from ..web.origins import OriginPolicy
 
@@ -88,7 +100,7 @@ def _logging(name: str) -> None:
 
 def run_ui(args: argparse.Namespace) -> int:
     from .. import jobs
-    from ..ui.server import build_server
+    from ..ui.server import PortBusy, build_server
 
     origins = _origins(args)
     if args.jobs:
@@ -96,17 +108,17 @@ def run_ui(args: argparse.Namespace) -> int:
     jobs.runner().submit(os.getpid)  # start the job pool now, not when the first tab asks
     port_text = args.port
     if port_text == "-":  # a spare: all imported, its pool started; wait for the port
-        line = sys.stdin.readline().strip()
+        line = _port_from_supervisor()
         if not line.isdigit():
-            jobs.shutdown()
+            jobs.shutdown()  # its pool's queues released, none reported leaked at exit
             return 0  # the supervisor stopped before needing this spare
         port_text = line
     port = int(port_text)
     _logging(f"ui:{port}")
-    server = build_server(args.host, port, api_url=args.api_url, origins=origins)
-    if server.get_port() != port:
-        log.error("port %d is taken (viser moved to %d); exiting", port, server.get_port())
-        server.stop()
+    try:
+        server = build_server(args.host, port, api_url=args.api_url, origins=origins)
+    except PortBusy:
+        log.error("port %d is taken; exiting", port)
         jobs.shutdown()
         return EXIT_PORT_TAKEN
     try:

@@ -8,6 +8,8 @@ registry of its live sessions, which is how tests (and tools) reach a tab's less
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import io
 import logging
 import signal
 import threading
@@ -140,6 +142,13 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
     front = gate.Gate(origins or OriginPolicy(frozenset()), max_upload=MAX_UPLOAD_BYTES)
     with gate.installed(front):
         server = viser.ViserServer(host=host, port=port, label="CBF Lab", verbose=verbose)
+    if port and server.get_port() != port:  # viser moved on to a free port by itself
+        taken = server.get_port()
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()
+        raise PortBusy(f"port {port} on {host} is in use (by another CBF Lab?); stop it, or "
+                       f"choose another with --port (--port 0 takes any free one; the next "
+                       f"free one is {taken})")
     front.policy = front.policy.with_ports(host, [server.get_port()])
     _GATES[server] = front
     _no_share_tunnel(server)
@@ -151,6 +160,11 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
     front.on_upload_refused = lambda conn, name, text: _upload_refused(
         server, sessions, conn, name, text)
     return server
+
+
+class PortBusy(OSError):
+    """The UI's port is taken: refused, so every address printed and every origin allowed is
+    the one really served (viser would silently take the next free port)."""
 
 
 def _no_share_tunnel(server: viser.ViserServer) -> None:
@@ -202,9 +216,8 @@ def serve(host: str = "127.0.0.1", port: int = 8080, api_url: str | None = None,
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     server = build_server(host, port, api_url=api_url, origins=origins)
     signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it as cleanly as Ctrl-C
-    actual = server.get_port()
-    busy = f"  (port {port} was busy)" if port and actual != port else ""
-    print(f"CBF Lab running at http://{host}:{actual}{busy}  (Ctrl-C to stop)", flush=True)
+    print(f"CBF Lab running at http://{host}:{server.get_port()}  (Ctrl-C to stop)",
+          flush=True)
     try:
         while True:
             time.sleep(1.0)
