@@ -686,7 +686,9 @@ def test_malformed_upload_is_refused_and_the_run_keeps_its_recording(make_sessio
 def test_downloads_are_the_cli_files_of_the_current_run(make_session):
     s = make_session("disk-2d")
     run_frames(s, 5)
-    name, data = s.download("CSV")
+    assert s.download("CSV")
+    wait_until(lambda: s.client.downloads, 60, "the CSV written by a worker")
+    name, data = s.client.downloads[-1]
     assert name == f"disk-2d-t{s.lesson.t:.3f}.csv"
     text = data.decode()
     assert "# lesson = disk-2d" in text and "# gamma = 1" in text
@@ -694,6 +696,7 @@ def test_downloads_are_the_cli_files_of_the_current_run(make_session):
     assert header.startswith("t,") and header.endswith(",status")
     group = next(h for h in _gui_handles(s) if getattr(h, "options", None) == ("CSV", "JSON"))
     _browser_edit(group, "JSON")
+    wait_until(lambda: len(s.client.downloads) == 2, 60, "the JSON written by a worker")
     name, data = s.client.downloads[-1]
     assert name.endswith(".json")
     doc = json.loads(data)

@@ -69,3 +69,26 @@ def test_a_link_to_an_unknown_lesson_says_so(make_session):
     assert s.lesson.id == "phase-plane"
     s.bridge.receive(_boot("lesson=" + "x" * 5000))
     assert len(s.notifier.notifications[-1][0]) < 80  # quoted briefly
+
+
+def test_download_clicks_write_one_file_in_a_worker(make_session):
+    """Five clicks on "Download run" of a long run built five CSVs in the UI process (other
+    tabs at 0–0.6× for ~45 s): now the tab copies its rows and a worker writes one file."""
+    s = make_session("phase-plane")
+    s.apply({"duration": 20.0})
+    with s.lock:
+        s.lesson.run()  # 20,000 rows
+    rows = len(s.lesson.history)
+    t0 = time.monotonic()
+    started = [s.download("CSV") for _ in range(5)]
+    clicks = time.monotonic() - t0
+    assert started == [True, False, False, False, False]
+    assert sum("being prepared" in t for t, _ in s.notifier.notifications) == 4
+    wait_until(lambda: s.client.downloads, 60, "the file written by a worker")
+    name, data = s.client.downloads[0]
+    assert name.endswith(".csv")
+    assert len([x for x in data.decode().splitlines() if not x.startswith("#")]) == rows + 1
+    assert clicks < 1.0  # five clicks cost a copy of the rows, not five files
+    wait_until(lambda: not s.files.preparing, 10, "the download to finish")
+    assert s.download("JSON")  # and the next click works again
+    wait_until(lambda: len(s.client.downloads) == 2, 60, "the JSON file")

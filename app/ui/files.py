@@ -26,7 +26,7 @@ from lessons.core.lesson import Lesson
 from lessons.recording import RecordingError
 
 from .. import jobs
-from ..runs import run_csv, run_json_file
+from . import downloads
 from .notifier import Notifier
 
 log = logging.getLogger(__name__)
@@ -64,15 +64,6 @@ def recording_ref(filename: str, content: bytes, limit: int = MAX_UPLOAD_BYTES) 
     return recordings.register(text, source=name)
 
 
-def export_run(lesson: Lesson, kind: str) -> tuple[str, bytes]:
-    """(file name, content) of the run so far as CSV or JSON, through the helpers the CLI
-    uses, so a download equals ``cbf-lab run --out``'s file for the same run."""
-    stem = f"{lesson.id}-t{lesson.t:.3f}"
-    if kind.upper() == "JSON":
-        return f"{stem}.json", run_json_file(lesson).encode()
-    return f"{stem}.csv", run_csv(lesson).encode()
-
-
 class TabFiles:
     """Uploads and downloads of one tab. The session calls these under its lock."""
 
@@ -82,6 +73,7 @@ class TabFiles:
         self.notifier = notifier
         self.limit = limit
         self.replaying = False  # a replay is being built
+        self.preparing = False  # a download is being written
 
     def upload(self, lesson: Lesson, name: str, filename: str, content: bytes,
                apply: Apply) -> bool:
@@ -104,8 +96,33 @@ class TabFiles:
     def _refuse(self, filename: str, message: str) -> None:
         self.notifier.refuse(f"{filename} refused", f"Could not use {filename}", message)
 
+    def download(self, lesson: Lesson, kind: str) -> bool:
+        """Have a worker write the run so far as a file and send it when ready
+        (``app.ui.downloads``); False, and the user told, while one is being written."""
+        if self.preparing:
+            self.notifier.notify("A download is being prepared",
+                                 "It starts in a moment; click again once it has.")
+            return False
+        snap = downloads.snapshot(lesson, kind)
+        self.preparing = True
+        job = jobs.runner().submit(downloads.build, snap)
+        job.add_done_callback(self._download_done)
+        return True
+
+    def _download_done(self, job: Future[tuple[str, bytes]]) -> None:
+        self.preparing = False
+        try:
+            name, data = job.result()
+        except Exception as exc:
+            self.notifier.fail(exc, "Could not write the download", stop=False)
+            return
+        try:
+            self.send(name, data)
+        except Exception:  # the tab closed meanwhile
+            log.debug("download not delivered", exc_info=True)
+
     def send(self, name: str, data: bytes) -> None:
-        """Send an export (``export_run``) to the browser as a file download."""
+        """Send a file (a download, a replay) to the browser."""
         send = getattr(self.client, "send_file_download", None)
         if send is not None:
             send(name, data, save_immediately=True)

@@ -10,7 +10,7 @@ Public surface (what a face, a tool or a test may call):
     session.play_pause() / step_once() / reset() / set_speed(x) / seek(t)
     session.apply(changes, on_refused=None) -> bool      validated through the lesson
     session.upload(param, filename, content) -> bool
-    session.download(kind) -> (filename, content)        "CSV" or "JSON"
+    session.download(kind) -> bool                        "CSV" or "JSON", written by a worker
     session.export_replay() -> bool                       the whole run as offline HTML
     session.check_exercise(exercise_id, prediction) -> bool   Study tab, in the background
     session.reset_study()                                 forget the tab's verdicts
@@ -53,7 +53,7 @@ from lessons.core.scene import Polyline
 
 from .bridge import PageActions, PageBridge, link_query, link_values
 from .edits import Before, recompute_to, scene_params
-from .files import Refused, TabFiles, export_run
+from .files import Refused, TabFiles
 from .frames import FrameDrawer
 from .jobs.study_checks import TabStudy
 from .jobs.tab_jobs import TabJobs
@@ -290,12 +290,11 @@ class Session:
         with self.lock:
             return self.files.upload(self.lesson, name, filename, content, self.apply)
 
-    def download(self, kind: str) -> tuple[str, bytes]:
-        """Send the run so far to the browser as a CSV or JSON file; returns what was sent."""
+    def download(self, kind: str) -> bool:
+        """Send the run so far to the browser as a CSV or JSON file, written by a worker
+        (``downloads.py``); False while one is being written."""
         with self.lock:
-            name, data = export_run(self.lesson, kind)
-        self.files.send(name, data)
-        return name, data
+            return self.files.download(self.lesson, kind)
 
     def export_replay(self) -> bool:
         """Build the whole run's offline HTML replay and send it; False if one is underway."""

@@ -26,6 +26,16 @@ class History:
         self.n = 0
         self._paths: dict[tuple, tuple[np.ndarray, int]] = {}  # points(): buffer, rows copied
 
+    @classmethod
+    def of(cls, columns: Sequence[str], data: np.ndarray, status: Sequence[str]) -> History:
+        """A history holding these rows (a copy taken elsewhere, e.g. to write its file in
+        another process)."""
+        h = cls(columns, capacity=len(data))
+        h._data = np.asarray(data, dtype=float)
+        h._status = list(status)
+        h.n = len(h._status)
+        return h
+
     def append(self, values: Sequence[float], status: str) -> None:
         if self.n == len(self._data):
             self._data = np.concatenate([self._data, np.empty_like(self._data)])

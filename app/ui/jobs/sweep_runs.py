@@ -27,7 +27,7 @@ import numpy as np
 from lessons.core.lesson import Lesson
 from lessons.core.params import ParamSet
 
-from ... import jobs
+from ... import fair, jobs
 
 log = logging.getLogger(__name__)
 
@@ -167,7 +167,11 @@ class SweepRunner:
                 return
             while todo and len(pending) < IN_FLIGHT:
                 vi, xi, values = todo.pop(0)
-                future = runner.submit_lesson(jobs.lesson_metrics, plan.cls, values)
+                # in the pool's fair queue: sweeps take turns and leave a worker free for
+                # comparison runs, Study checks and single runs (``app.fair``)
+                future = fair.queue_of(runner).submit(
+                    (self, gen), jobs.lesson_metrics, jobs.LessonRef.of(plan.cls),
+                    dict(values), in_process=not jobs.importable(plan.cls))
                 pending[future] = (vi, xi)
             finished, _ = wait(list(pending), timeout=0.1, return_when=FIRST_COMPLETED)
             for f in finished:
