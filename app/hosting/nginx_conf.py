@@ -26,6 +26,7 @@ does. ``python -m app.hosting.nginx_conf`` prints either, for workers on several
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,12 +46,38 @@ class Site:
     api: tuple[str, ...] = ()  # host:port of the REST API (the first answers, others back up)
     fail_timeout_s: int = 2
     max_body_mb: int = 16  # above the API's own limits, so the API's clear 413 is the answer
+    server_name: str = ""  # the class's host name: without it a distribution's default site
+    # (Debian's "listen 80 default_server") answers instead
+    tls: Tls | None = None
 
     def __post_init__(self) -> None:
         if not self.ui:
             raise ValueError("a site needs at least one UI worker")
         for addr in (self.listen, *self.ui, *self.api):
             _check_address(addr)
+        if self.server_name and not _NAME.fullmatch(self.server_name):
+            raise ValueError(f"{self.server_name!r}: not a host name")
+        if self.tls and self.tls.redirect_from:
+            _check_address(self.tls.redirect_from)
+
+
+@dataclass(frozen=True)
+class Tls:
+    """HTTPS on the public address: certificate and key files (as nginx reads them, e.g.
+    Let's Encrypt's fullchain.pem and privkey.pem), and the plain-HTTP address that
+    redirects to it ("" for none)."""
+
+    cert: Path
+    key: Path
+    redirect_from: str = "0.0.0.0:80"
+
+    def __post_init__(self) -> None:
+        for path in (self.cert, self.key):
+            if not path.is_absolute() or any(c in str(path) for c in " \t\n;{}#'\"\\$"):
+                raise ValueError(f"{str(path)!r}: give the absolute path of a file, plainly")
+
+
+_NAME = re.compile(r"[A-Za-z0-9]([A-Za-z0-9.-]{0,251}[A-Za-z0-9])?")
 
 
 def _check_address(addr: str) -> None:
@@ -99,15 +126,33 @@ def site_conf(site: Site) -> str:
              *_upstream("cbf_lab_ui", site.ui, site.fail_timeout_s, balance=True)]
     if site.api:
         lines += _upstream("cbf_lab_api", site.api, site.fail_timeout_s, balance=False)
-    lines += ["server {",
-              f"    listen {site.listen};",
+    lines += ["server {", *_listen(site),
               f"    client_max_body_size {site.max_body_mb}m;",
               *("    " + d for d in PROXY),
               "    location / { proxy_pass http://cbf_lab_ui; }"]
     if site.api:
         lines.append(f"    location {API_LOCATION} {{ proxy_pass http://cbf_lab_api; }}")
     lines.append("}")
+    if site.tls and site.tls.redirect_from:
+        name = [f"    server_name {site.server_name};"] if site.server_name else []
+        port = site.listen.rpartition(":")[2]
+        target = "https://$host" + ("" if port == "443" else f":{port}") + "$request_uri"
+        lines += ["server {", f"    listen {site.tls.redirect_from};", *name,
+                  f"    return 301 {target};", "}"]
     return "\n".join(lines) + "\n"
+
+
+def _listen(site: Site) -> list[str]:
+    """The server block's address, name and (with TLS) certificate."""
+    out = [f"    listen {site.listen}{' ssl' if site.tls else ''};"]
+    if site.server_name:
+        out.append(f"    server_name {site.server_name};")
+    if site.tls:
+        out += [f"    ssl_certificate {site.tls.cert};",
+                f"    ssl_certificate_key {site.tls.key};",
+                "    ssl_protocols TLSv1.2 TLSv1.3;",
+                "    ssl_session_cache shared:cbf_lab_tls:1m;"]
+    return out
 
 
 def standalone_conf(site: Site, prefix: Path) -> str:
@@ -145,7 +190,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m app.hosting.nginx_conf",
         description="Print the nginx configuration for CBF Lab workers on several machines "
                     "(see the README, 'Hosting a class').")
-    ap.add_argument("--listen", default="0.0.0.0:80", help="public HOST:PORT (default %(default)s)")
+    ap.add_argument("--listen", default="", metavar="HOST:PORT",
+                    help="public address (default 0.0.0.0:80, with TLS 0.0.0.0:443)")
     ap.add_argument("--ui", action="append", default=[], metavar="HOST:PORT",
                     help="a UI worker; repeat for each (cbf-lab serve --no-nginx on each machine)")
     ap.add_argument("--api", action="append", default=[], metavar="HOST:PORT",
@@ -153,17 +199,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--standalone", type=Path, metavar="DIR",
                     help="a whole file for `nginx -p DIR -c DIR/nginx.conf` instead of the "
                          "blocks for /etc/nginx/conf.d/")
+    ap.add_argument("--server-name", default="", metavar="NAME",
+                    help="the class's host name, e.g. lab.example.org (needed beside a "
+                         "distribution's default site)")
+    ap.add_argument("--tls-cert", type=Path, metavar="FILE",
+                    help="HTTPS: the certificate chain (with --tls-key); --listen then "
+                         "defaults to 0.0.0.0:443 and plain HTTP on port 80 redirects to it")
+    ap.add_argument("--tls-key", type=Path, metavar="FILE", help="HTTPS: the private key")
+    ap.add_argument("--redirect-from", default="0.0.0.0:80", metavar="HOST:PORT",
+                    help="with TLS: the plain-HTTP address that redirects ('' for none)")
     ap.add_argument("--example", action="store_true",
                     help="the example of deploy/cbf-lab.conf (two machines, two workers each)")
     args = ap.parse_args(argv)
     try:
-        site = EXAMPLE if args.example else Site(args.listen, tuple(args.ui), tuple(args.api))
+        site = EXAMPLE if args.example else _site(args)
     except ValueError as err:
         print(f"nginx_conf: {err}", file=sys.stderr)
         return 2
     sys.stdout.write(standalone_conf(site, args.standalone) if args.standalone
                      else site_conf(site))
     return 0
+
+
+def _site(args: argparse.Namespace) -> Site:
+    if (args.tls_cert is None) != (args.tls_key is None):
+        raise ValueError("--tls-cert and --tls-key go together")
+    tls = None
+    if args.tls_cert is not None:
+        tls = Tls(args.tls_cert.expanduser().absolute(), args.tls_key.expanduser().absolute(),
+                  args.redirect_from)
+    listen = args.listen or ("0.0.0.0:443" if tls else "0.0.0.0:80")
+    return Site(listen, tuple(args.ui), tuple(args.api), server_name=args.server_name,
+                tls=tls)
 
 
 if __name__ == "__main__":
