@@ -16,6 +16,7 @@ from lessons.recording import RecordingError, load_recording
 from lessons.version import VERSION
 
 from . import claims_cli, jobs
+from .cli_args import port_number, worker_count
 from .runs import run_csv, run_json_file, run_lesson, show_value, sweep_csv, sweep_table
 from .web.origins import OriginError, OriginPolicy
 
@@ -29,8 +30,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command")
     s = sub.add_parser("serve", help="start the web UI and the REST API (default command)")
     s.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
-    s.add_argument("--port", type=int, default=8080, help="UI port (default 8080)")
-    s.add_argument("--api-port", type=int, default=8000,
+    s.add_argument("--port", type=port_number, default=8080, help="UI port (default 8080)")
+    s.add_argument("--api-port", type=port_number, default=8000,
                    help="REST API port, docs at /docs (default 8000; 0 picks a free one)")
     s.add_argument("--allowed-origin", action="append", default=[], metavar="URL",
                    help="also accept browser pages from this origin, e.g. the address of a "
@@ -56,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--metric", action="append", default=[],
                    help="metric column(s) to print (default: all)")
     s.add_argument("--out", type=Path, help="also write the table as CSV or JSON")
-    s.add_argument("--workers", type=int, default=None, help="parallel processes")
+    s.add_argument("--workers", type=worker_count, default=None, help="parallel processes")
     s = sub.add_parser("export", help="write one run as a self-contained HTML replay that "
                        "opens offline in a browser")
     s.add_argument("lesson")

@@ -63,7 +63,12 @@ def load_recording(path: str | Path) -> Recording:
     take recordings by reference instead (``lessons.recordings``)."""
     file = Path(path).expanduser()
     if not file.is_file():
-        what = "is a directory, not a file" if file.is_dir() else "does not exist"
+        if file.is_dir():
+            what = "is a directory, not a file"
+        elif file.exists():  # /dev/zero, /dev/null, a pipe such as /dev/stdin
+            what = "is not a regular file (a device or a pipe); name a CSV file"
+        else:
+            what = "does not exist"
         raise RecordingError(f"{file}: {what}")
     size = file.stat().st_size
     if size > MAX_BYTES:
@@ -76,11 +81,13 @@ def load_recording(path: str | Path) -> Recording:
         raise RecordingError(
             f"{file}: not a UTF-8 text file (undecodable byte at offset {exc.start})"
         ) from None
-    return parse_recording(text, source=str(file))
+    return parse_recording(text, source=str(file), quote=False)
 
 
-def parse_recording(text: str, source: str = "<text>") -> Recording:
-    """Parse and validate CSV text; ``source`` only labels the error messages."""
+def parse_recording(text: str, source: str = "<text>", quote: bool = True) -> Recording:
+    """Parse and validate CSV text; ``source`` only labels the error messages. ``quote``:
+    a header that is not a recording's is quoted (the user's own upload); a file named by
+    path is only said not to be a recording, so no piece of an arbitrary file is shown."""
     if len(text) > MAX_BYTES:
         raise RecordingError(
             f"{source}: too large ({len(text) / 2**20:.1f} Mi characters); "
@@ -88,7 +95,7 @@ def parse_recording(text: str, source: str = "<text>") -> Recording:
         )
     lines = text.removeprefix("\ufeff").splitlines()  # a BOM would hide the 't' column
     header_at = _find_header(lines, source)
-    columns = _column_indices(lines[header_at], header_at + 1, source)
+    columns = _column_indices(lines[header_at], header_at + 1, source, quote)
     line_numbers, values = _read_rows(lines, header_at + 1, columns, source)
     t, p = values[:, 0], values[:, 1:]
     _check_time(t, line_numbers, source)
@@ -117,10 +124,15 @@ def _find_header(lines: list[str], source: str) -> int:
     raise RecordingError(f"{source}: file is {what}; expected a header line 't,x,y,z'")
 
 
-def _column_indices(header: str, line_no: int, source: str) -> list[int]:
+def _column_indices(header: str, line_no: int, source: str, quote: bool = True) -> list[int]:
     """Positions of t, x, y, z in the header (case and surrounding spaces do not matter)."""
     names = [name.strip().lower() for name in header.split(",")]
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
+    if missing and not quote:
+        raise RecordingError(
+            f"{source}: not a recording (line {line_no} is not a CSV header with at least "
+            "the columns t,x,y,z)"
+        )
     if missing:
         found = ", ".join(_quoted(n) for n in names[:8]) + (", …" if len(names) > 8 else "")
         raise RecordingError(

@@ -92,3 +92,25 @@ def test_download_clicks_write_one_file_in_a_worker(make_session):
     wait_until(lambda: not s.files.preparing, 10, "the download to finish")
     assert s.download("JSON")  # and the next click works again
     wait_until(lambda: len(s.client.downloads) == 2, 60, "the JSON file")
+
+
+def test_a_tab_runs_no_more_steps_than_the_api_allows(make_session):
+    """The UI took 1M-step runs (195 MB a link): one budget for every served face."""
+    from app.api.limits import SERVED_RUN_STEPS
+
+    s = make_session("phase-plane")
+    assert not s.apply({"duration": 100.0, "dt": 0.0001})
+    title, body = s.notifier.notifications[-1]
+    assert "duration" in title and str(SERVED_RUN_STEPS) in body
+    assert s.lesson.p["duration"] != 100.0 and s.lesson.n_steps <= SERVED_RUN_STEPS
+    s.bridge.receive(_boot("lesson=phase-plane&duration=100&dt=0.0001"))
+    assert s.lesson.p["dt"] != 0.0001
+    assert any(str(SERVED_RUN_STEPS) in b for _, b in s.notifier.notifications[-2:])
+    assert s.apply({"duration": 100.0, "dt": 0.001})  # 100,000 steps: fine
+
+    h = make_session("human-replay")
+    h.panels.compare.value = False
+    rows = "\n".join(f"{i * 0.4:.1f},1.5,0.1,0.5" for i in range(10_000))  # 4000 s
+    assert not h.upload("recording", "hour.csv", f"t,x,y,z\n{rows}\n".encode())
+    assert str(SERVED_RUN_STEPS) in h.notifier.notifications[-1][1]
+    assert h.lesson.p["recording"] == "box_carry.csv"

@@ -1,8 +1,15 @@
-"""What one request may ask for. A request above any limit is refused before it runs."""
+"""What one request may ask for. A request above any limit is refused before it runs.
+
+``SERVED_RUN_STEPS`` is the one step budget of every served face: an API run and a browser
+tab's run (``app.ui.edits.check_budget``) alike. Only ``cbf-lab run`` on one's own machine
+goes up to the lessons' own limit (``lessons.core.lesson.MAX_STEPS``).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+SERVED_RUN_STEPS = 200_000
 
 
 @dataclass(frozen=True)
@@ -12,7 +19,7 @@ class Limits:
     ``body_bytes`` bounds a run or sweep request (a recording inside it included),
     ``recording_bytes`` an uploaded recording; ``json_depth`` how deeply a body may nest."""
 
-    run_steps: int = 200_000
+    run_steps: int = SERVED_RUN_STEPS
     run_cells: int = 4_000_000
     sweep_steps: int = 500_000
     sweep_values: int = 64

@@ -12,10 +12,31 @@ from the start, a finished or paused one is recomputed like any other edit.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
+from lessons.core.lesson import MAX_STEPS, Lesson
+from lessons.core.params import ParamError, ParamSet
 from lessons.core.scene import Element
+
+from ..api.limits import SERVED_RUN_STEPS
+
+
+def check_budget(cls: type[Lesson], values: Mapping[str, Any],
+                 budget: int = SERVED_RUN_STEPS) -> None:
+    """Refuse (``ParamError`` on ``duration``) values whose run would take more steps than a
+    served run may: a link with ``duration=100&dt=0.0001`` or an hour-long recording used to
+    cost a tab hundreds of MB and minutes of CPU. Values invalid otherwise are left for the
+    lesson to refuse, with its own message."""
+    try:
+        steps = cls.planned_steps(ParamSet(cls.PARAMS, dict(values)).values)
+    except (ParamError, KeyError, ValueError, TypeError):
+        return
+    if steps > budget:
+        raise ParamError("duration", f"{steps} steps of dt = {values['dt']:g} s exceed the "
+                         f"{budget} a run in the browser may take; shorten duration or "
+                         f"enlarge dt (cbf-lab run allows up to {MAX_STEPS})")
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ from lessons.core.params import ParamError
 from lessons.core.scene import Polyline
 
 from .bridge import PageActions, PageBridge, link_query, link_values
-from .edits import Before, recompute_to, scene_params
+from .edits import Before, check_budget, recompute_to, scene_params
 from .files import Refused, TabFiles
 from .frames import FrameDrawer
 from .jobs.study_checks import TabStudy
@@ -253,6 +253,7 @@ class Session:
             pb = self.playback
             before = Before(pb.finished, pb.playing, pb.target)
             try:
+                check_budget(type(self.lesson), {**self.lesson.p, **changes})
                 restarted = self.lesson.set(**changes)
             except Exception as exc:
                 self.notifier.refused_change(exc, on_refused)
