@@ -47,9 +47,12 @@ $|u_i| \le u_{max}$ that keeps $\dot h \ge -\alpha(h)$,
 $$u^\ast = \underset{|u_i| \le u_{max}}{\mathrm{arg\,min}}\; \lVert u - u_{des} \rVert^2
 \quad \text{s.t.} \quad 2 (x - x_{obs})^\top u \ge -\alpha(h(x))$$
 
-With one barrier row the answer is a projection of $u_{des}$ onto a half-plane, which the inset
-draws in control space: the grey box is the set of allowed inputs, the green half-plane the
-inputs the barrier accepts, the orange dot $u_{des}$ and the blue dot $u^\ast$.
+The answer is the admissible input nearest to $u_{des}$: the point of the intersection of the
+box and the barrier's half-plane closest to it. It is the plain projection of $u_{des}$ onto the
+half-plane only while that projection lies inside the box. {{claim:d2-projection}} The inset
+draws this in control space: the black square is the input box, the green region the inputs
+the barrier accepts, the orange dot $u_{des}$ (drawn on the inset's edge, in its direction,
+when it lies beyond the view) and the blue dot $u^\ast$, joined by a dashed grey line.
 
 **Which form is more cautious.** The article prefers the squared form because its derivative
 is simpler; the two are not equally cautious. Write $r = \lVert x - x_{obs} \rVert$. With
@@ -59,7 +62,7 @@ $$\dot r \ge -\gamma\, \frac{(r - R)(r + R)}{2r},$$
 
 while the plain distance $h = r - R$ allows $\dot r \ge -\gamma (r - R)$. Since $(r + R)/(2r) < 1$
 for every $r > R$, the squared form always allows the slower approach: at equal $\gamma$ it is
-the more conservative one and keeps the point farther from the disk.
+the more conservative one and keeps the point farther from the disk. {{claim:d2-squared}}
 
 **What the guarantee promises, and sampling.** In continuous time $h$ stays positive. Here the
 point moves in a straight line for each step $\mathrm{d}t$ with the input held, which for
@@ -70,7 +73,7 @@ every instant of it. For this lesson, sampling costs nothing.
 
 **Try it.** Drag the red obstacle, the target or the start. A small $\gamma$ makes the filter
 act far from the disk and keep a wide berth; a large one lets the point skim the boundary
-(Figure 4), while $h$ stays positive throughout (Figure 5). Switch the barrier to the plain
+(Figure 4): {{claim:d2-fig4}} {{claim:d2-fig5}} (Figure 5). Switch the barrier to the plain
 distance and compare how close the point comes at the same $\gamma$.
 """
 

@@ -48,6 +48,7 @@ $$D(q)\ddot q + C(q, \dot q)\dot q + G(q) = \tau$$
 The kinematic filter still solves QP (12) for $\dot q_d$, but the arm lags behind the command.
 With a small $\gamma$ the filter brakes early and the lag does no harm; with a large $\gamma$
 it brakes late, the arm coasts on, and the wrist sphere enters the obstacle (Figure 8).
+{{claim:ec-fig8}}
 
 The energy-based barrier of eq. (14) puts the kinetic energy into the safe set:
 
@@ -65,16 +66,23 @@ the form that matches the controller you select.
 
 **What the continuous guarantee promises, and where sampling breaks it.** For the continuous
 system the condition keeps $h_D \ge 0$, so the wrist stays clear for every $\gamma$ (Figure 9).
+{{claim:ec-fig9}}
 Here the filter runs every 1 ms and holds its command for the whole step, as every digital
 controller does, and the row is exact only at the instant it was evaluated. How much the step
 loses depends on how fast $h_D$ changes within it: it grows with $\gamma\,\mathrm{d}t$ and as
 $\gamma_e$ shrinks (the kinetic term is then a larger share of $h_D$, and braking near the
-obstacle is abrupt). With the article's $\gamma_e = 1500$ and $\mathrm{d}t$ = 1 ms the wrist
-stays clear up to $\gamma = 50$ and dips about a hundredth of a millimetre at a few hundred,
-inside the lesson's tolerance; with $\gamma_e = 300$ it enters by about half a millimetre
-already at $\gamma = 5$; with $\mathrm{d}t$ = 5 ms and $\gamma = 200$ ($\gamma\,\mathrm{d}t = 1$)
-it enters by 0.16 mm. A smaller $\mathrm{d}t$ shrinks every dip: it is the sampling, not the
-physics.
+obstacle is abrupt). With the article's $\gamma_e = 1500$: {{claim:ec-dips}} A dip of a
+hundredth of a millimetre is of the order of the lesson's stated tolerance (0.02 mm), so its
+verdict says little either way; the larger ones are collisions. A smaller $\mathrm{d}t$ shrinks
+every dip: it is the sampling, not the physics.
+
+**Why the arm stalls, and why its command chatters.** {{claim:ec-stall}} At the obstacle the
+energy barrier is close to zero, so each row allows the arm almost no kinetic energy toward it:
+the filter commands a hard stop, the velocity loop brakes within the step, the next sample finds
+the arm nearly still and admits the nominal motion again, and so on, one step at a time. That is
+how a sampled filter holds a state on a boundary; the velocity plot shows it as a band. The
+discrete condition asks the next step's $h_D$ itself, so the command it picks already accounts
+for what the held step will do, and it stays steady.
 
 **The discrete condition** asks the next step itself to stay safe:
 $h_D(x_{k+1}) \ge (1 - \lambda)\,h_D(x_k)$ with $\lambda = \min(\gamma\,\mathrm{d}t, 1)$. The next
@@ -82,18 +90,19 @@ velocity is exactly affine in the command, $\dot q' = w + B\dot q_d$ with
 $B = \mathrm{d}t\, D^{-1}K_{vel}$ and $w$ the velocity the step reaches with $\dot q_d = 0$. With
 $D$ and $h$ linearised over the step, $q' = q + \mathrm{d}t\,\dot q'$ and $D = LL^\top$:
 
-$$\tfrac{1}{2}\big\lVert L^\top (w + B \dot q_d) \big\rVert^2 \;\le\;
+$$\tfrac{1}{2}\left\| L^\top (w + B \dot q_d) \right\|^2 \quad \le \quad
 \gamma_e \big(h + \mathrm{d}t\, J_h (w + B\dot q_d)\big) - (1 - \lambda)\,h_D$$
 
 A convex quadratic below an affine function: with $y = L^\top \dot q'$ and $s$ the right-hand
-side, $\tfrac12\lVert y\rVert^2 \le s$ is the same as
-$\lVert (y,\, s - \tfrac12) \rVert \le s + \tfrac12$, a second-order cone. The filter solves
+side, $\tfrac12\left\| y \right\|^2 \le s$ is the same as
+$\left\| (y,\, s - \tfrac12) \right\| \le s + \tfrac12$, a second-order cone. The filter solves
 it with clarabel's cone beside the input box. It costs a model of the next step (the inertia,
-the nonlinear torques and the factor of $D$) and a cone instead of a half-plane, and it holds for
-every $\gamma$ up to 2000: the wrist sphere never touches the obstacle.
+the nonlinear torques and the factor of $D$) and a cone instead of a half-plane.
+{{claim:ec-discrete}}
 
-**Try it.** The solid robot runs the selected mode; the translucent ghosts run the other two on
-the same scene (grey: no filter, red: kinematic, green: energy). Raise $\gamma$ until the red
+**Try it.** The solid robot, in the arm's own colours, runs the selected mode; the translucent
+ghosts run the other two on the same scene, tinted by mode (grey: no filter, red: kinematic,
+green: energy). Raise $\gamma$ until the red
 ghost hits the obstacle while the green one stays clear, or let the sweep find where each
 filter breaks; then switch the condition to *discrete*. The equation panel evaluates each term
 of the energy condition live.

@@ -98,25 +98,25 @@ $$\dot h_i \ge -\gamma h_i, \quad |\dot q_j| \le \dot q_{max}, \quad |\ddot q_j|
 Two practical details decide whether this works. The obstacle's velocity and acceleration come
 from noisy positions: a causal Savitzky-Golay fit differentiates them far better than finite
 differences. And the robot executes commands late by $\tau$: the predictor evaluates the
-barrier where robot and obstacle will be when the command lands.
+barrier where robot and obstacle will be when the command lands. {{claim:hr-fig14}}
+{{claim:hr-predictor-now}}
 
 **Sampling, and the steps without an admissible input.** The filter runs every 4 ms. Written
 as above (`condition = continuous`), a row is a statement about one instant, and near
 $\dot d = 0$ it loses its grip: the input enters $\dot h$ only through $-(\dot d/a_{max})\,\ddot d$,
 which vanishes as $\dot d \to 0$ (on the opening branch $\dot h = \dot d$ has no input at all).
-When the box is held against the arm, the estimate puts the corner a centimetre or two inside
-the filter's margin while $\dot d \approx 0$, and no input in the joint limits satisfies that
-row: the QP is infeasible (about 0.5 % of the replay), the filter applies its least-violation
-answer, and the true clearance stays positive because the margin covers the estimator's error
-(its prediction is off by about 1.4 cm typically, up to 5.6 cm). A row on the opening branch
-that no input can change while $h$ rises by itself is not imposed beyond not making things
-worse; it is counted in `uncontrolled`. By default the lesson imposes each row in its
+When the box is held against the arm, the estimate puts the corner inside the filter's margin
+while $\dot d \approx 0$. {{claim:hr-continuous}} On such a step the filter applies its
+least-violation answer, and the true clearance stays positive because the margin covers the
+estimator's error. A row on the opening branch that no input can change while $h$ rises by
+itself is not imposed beyond not making things worse. By default the lesson imposes each row in its
 discrete form (lesson 6): $h$ at the next step, with $\dot d' = \dot d + \mathrm{d}t\,\ddot d$
 and $d' = d + \mathrm{d}t\,\dot d'$, must be at least $(1 - \gamma\,\mathrm{d}t)\,h$ now. In the
 single number $\dot d'$ that is one exact bound, $\dot d' \ge r$, whose input coefficient
-$\mathrm{d}t\, n^\top J$ does not vanish at $\dot d = 0$; infeasible steps drop to a handful.
-Those left, and the many at other $\gamma$, are conflicts: the person pushes the box toward the
-arm faster than the joint limits let it retreat. The `reason` readout names which.
+$\mathrm{d}t\, n^\top J$ does not vanish at $\dot d = 0$. {{claim:hr-discrete}}
+{{claim:hr-gamma1}} The `reason` readout names the cause of each infeasible step in words.
+
+**What Figure 13 compares.** {{claim:hr-fig13}}
 
 **Try it.** Compare γ values in the h plot (Figure 13), turn the predictor off at a large delay
 and watch the margin shrink, switch the differentiator to finite differences, switch the

@@ -44,8 +44,8 @@ box is safe. A cart close to $p_M$ and still moving right cannot stop in time: t
 can still save are those from which full braking $u_m$ ends at rest before the wall.
 
 That gives four barriers (eq. 5). The braking ones bend the box corners into parabolas through
-$p_D = p_M + v_M^2/(2u_m)$ and $p_d = p_m + v_m^2/(2u_M)$, the safe set of Figure 2. Each has
-two branches, joined without a kink at $v = 0$:
+$p_D = p_M + v_M^2/(2u_m)$ and $p_d = p_m + v_m^2/(2u_M)$, the safe set of Figure 2.
+{{claim:pp-fig2}} Each braking barrier has two branches, joined without a kink at $v = 0$:
 
 $$h_1 = \begin{cases} p_M - p + \dfrac{v^2}{2 u_m}, & v > 0 \\ p_M - p, & v \le 0
 \end{cases} \qquad h_2 = \begin{cases} p - p_m, & v > 0 \\ p - p_m - \dfrac{v^2}{2 u_M},
@@ -54,7 +54,8 @@ $$h_1 = \begin{cases} p_M - p + \dfrac{v^2}{2 u_m}, & v > 0 \\ p_M - p, & v \le 
 $$h_3 = v_M - v, \qquad h_4 = v - v_m$$
 
 Each one becomes a row of a small QP that changes the desired input $u_{des}$ as little as
-possible (eq. 3):
+possible (eq. 3), here with the linear class-K function $\alpha(h) = \gamma h$ (the `alpha`
+control offers a cubic and an arctangent shape, for which $\gamma$ only scales the curve):
 
 $$u^\ast = \underset{u_m \le u \le u_M}{\mathrm{arg\,min}}\; (u - u_{des})^2 \quad
 \text{s.t.} \quad \dot h_i = \frac{\partial h_i}{\partial x}\big(f(x) + g(x)u\big) \ge
@@ -69,16 +70,15 @@ sees only its slope at the sample, the held input then carries the cart a little
 the slope predicted. Worse, at rest on the wall $h_1 = p_M - p$ and its row $\partial h_1/
 \partial x\, g = v/u_m$ vanishes: no input changes $\dot h_1$, so once $h_1$ has slipped below
 zero the QP has no admissible input. With the article's scene ($u_{des} = -1$) this never
-happens; push into the wall at the input limit ($u_{des} = u_M$) and, at $\gamma = 5$, most
-steps are marked infeasible and the cart creeps through $p_M$ by millimetres in a few seconds.
+happens. {{claim:pp-leak}}
 
 **The discrete condition** (ref. [10], lesson 6) asks the held step itself to stay safe:
 $h_i(x_{k+1}) \ge (1 - \lambda)\, h_i(x_k)$ with $\lambda = \min(\gamma\,\mathrm{d}t, 1)$, $x_{k+1}$
 the exact next state. Through $p'$ the input acts on $h_1$ even at $v = 0$, and because $h_1$,
 $h_2$ are concave the admissible inputs are an interval, which the barrier computes exactly
-(including the instant inside the step where the cart may stop). Pushing into either wall, the
-cart then stays on the safe side to round-off with no infeasible step, on any bounds with
-$\gamma\,|v_m| \ge |u_m|$ and $\gamma\, v_M \ge u_M$ (tested for $\gamma$ from 1 to 25).
+(including the instant inside the step where the cart may stop). {{claim:pp-discrete}} The same
+holds pushing into either wall, on any bounds with $\gamma\,|v_m| \ge |u_m|$ and
+$\gamma\, v_M \ge u_M$ (tested for $\gamma$ from 1 to 25).
 
 That last proviso is the article's warning about several barriers at once: $h_4$ lets $v$ fall
 no faster than $\gamma (v - v_m)$, so braking at full $u_m$ near $v = 0$ needs
@@ -86,10 +86,18 @@ $\gamma |v_m| \ge |u_m|$; below that, $h_1$ and $h_4$ can ask for inputs that ex
 other, under either condition. The red marks and the `reason` column say which case a step
 was.
 
+**Chattering at the wall.** {{claim:pp-chatter}} The cause is the row of $h_2$: on its $v > 0$
+branch $h_2 = p - p_m$ does not contain the input at all, and on the $v \le 0$ branch its input
+coefficient $-v/u_M$ shrinks to zero as the cart slows. So the filter lets $u_{des} = -1$
+through until a sample finds the cart creeping toward the wall, then brakes hard enough to push
+$v$ back above zero, where the row is blind again: a cycle of a few steps (the input plot shows
+it as a band). The held step is what the continuous row cannot see; the discrete row asks for
+$h_2$ at the end of the step, where the input always acts through $p'$.
+
 **Try it.** Drag the white start marker in the phase plane. Raise $\gamma$ and watch the state
 ride closer to the boundary before the filter steps in; lower it and the filter brakes early
-(Figure 3 shows three values at once). Shrink $u_M$ and the lower-left parabola widens. Set
-$u_{des} = 5$ and compare the two conditions.
+(Figure 3 shows three values at once): {{claim:pp-fig3}} Shrink $u_M$ and the lower-left
+parabola widens. Set $u_{des} = 5$ and compare the two conditions.
 """
 
 

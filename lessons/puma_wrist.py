@@ -48,21 +48,20 @@ $$\dot q^\ast = \underset{|\dot q_i| \le \dot q_{max}}{\mathrm{arg\,min}}\;
 
 The wrist center does not move when joints 4 to 6 turn, so those columns of $J_h$ are zero and
 the filter never touches their commands. The surface gap between the two spheres is
-$d = \sqrt{h + (R + R_w)^2} - (R + R_w)$. In the article's scene (base joint driven at 1 rad/s,
-$\gamma = 5$) the smallest $h$ is about $1.3 \cdot 10^{-3}\,\text{m}^2$; that is a gap of
-**3.2 mm**, not the 3.2 cm printed in the article.
+$d = \sqrt{h + (R + R_w)^2} - (R + R_w)$. The article's scene drives the base joint at
+1 rad/s. {{claim:pw-fig7}} {{claim:pw-gamma}}
 
 **What the guarantee promises, and sampling.** For $\dot q = u$ in continuous time, $h$ stays
 positive for every $\gamma$. The filter here holds $\dot q$ for each 1 ms step, along which the
 wrist moves on a slightly curved arc, not on the straight line the condition's slope assumes,
-so the sampled loop could lose a little. It does not, measurably: up to $\gamma = 200$ the gap
-stays positive (the verdict forgives 0.001 mm). What breaks this lesson's promise is its
+so the sampled loop could lose a little. {{claim:pw-sampling}} (The lesson's verdict would
+forgive an overlap of 0.001 mm.) What breaks this lesson's promise is its
 assumption that the arm tracks the command exactly; lesson 4 drops it.
 
 **Try it.** Drag the red obstacle anywhere in 3D, change $\gamma$, or switch the nominal motion
 to *target*: the wrist then follows a resolved-rate law toward the orange target (drag it too),
 and the filter bends that motion around the obstacle. Turn the filter off to see the collision
-it prevents.
+it prevents: {{claim:pw-fig6}}
 """
 
 JOINTS = range(1, 7)

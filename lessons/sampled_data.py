@@ -41,12 +41,15 @@ later, and holds it until the next one arrives (a zero-order hold). The article'
 $$\dot h(x(t_k), u) \ge -\gamma\, h(x(t_k)),$$
 
 so it promises $h \ge 0$ only as $T \to 0$: nothing in it knows that $u$ stays on for a whole
-period, or that it lands late. The article's sidebar names the two remedies, a discrete-time
-condition (ref. [10]) and a sampled-data treatment of delays (ref. [11]); this lesson builds
-both on lesson 1's cart ($\ddot p = u$, $|u| \le u_M$) heading for a wall at $p_M$, with the
-braking barrier of eq. (5), $h = p_M - p - v_+^2/(2|u_m|)$.
+period, or that it lands late. {{claim:sd-defaults}} {{claim:sd-no-delay}} The article's
+sidebar points to two remedies, discrete-time CBFs (ref. [10], Agrawal and Sreenath, 2017) and
+sampled-data CBFs with input delays (ref. [11], Singletary, Chen and Ames, 2020); this lesson
+builds a version of each on lesson 1's cart ($\ddot p = u$, $|u| \le u_M$) heading for a wall
+at $p_M$, with the braking barrier of eq. (5), $h = p_M - p - v_+^2/(2|u_m|)$.
 
-**Discrete condition.** Require, over the period the new command will be held,
+**Discrete condition.** Ref. [10] asks the next *sample* to keep a fraction of the present
+one, $h(x_{k+1}) \ge (1 - \gamma T)\,h(x_k)$ with $0 < \gamma T \le 1$; between samples it says
+nothing. This lesson asks for more: over the whole period the new command will be held,
 
 $$h(x(t)) \ge (1 - \lambda)\, h(\hat x), \qquad \lambda = \min(\gamma T, 1),$$
 
@@ -54,21 +57,31 @@ for every $t$ in it, where $\hat x$ is the state when the command lands, compute
 sample and the commands already sent. For this linear plant the held input gives
 $p(s) = \hat p + \hat v s + u s^2/2$, $v(s) = \hat v + u s$ exactly, $h$ is concave in the state, so
 the admissible inputs form an interval $u \le U$: the lowest $h$ of the period is at its end, or
-where the cart stops if it stops inside it, and both give $U$ in closed form. Each period ends
-no lower than $(1-\lambda)$ times where it began, so $h$ never crosses zero, for any $T$ and
-$\tau$, and full braking always qualifies. Capping $\lambda$ at 1 is what [10] asks: with
-$\gamma T > 1$ the plain $1 - \gamma T$ would ask the next sample for a negative $h$.
+where the cart stops if it stops inside it, and both give $U$ in closed form. Capping $\lambda$
+at 1 keeps [10]'s requirement $\gamma T \le 1$ at any period: with $\gamma T > 1$ the plain
+$1 - \gamma T$ would ask the next sample for a negative $h$.
 
-**What each costs.** The continuous row needs only the current state and is cheap, but at
-$T = 50$ ms it lets the cart run past the wall, and a delay makes it worse. The discrete row
-needs a model of the plant over one period and of the delay (a predictor), and it is more
-conservative: it brakes for the worst instant of a period that has not happened yet, so the cart
-arrives later. For one input its admissible set is an interval; for an arm (lesson 4's energy
+*Why it holds, by induction.* Suppose $h(\hat x) \ge 0$ where a command lands. The condition
+keeps $h(x(t)) \ge (1 - \lambda)\,h(\hat x) \ge 0$ at every instant of the held period, so in
+particular where the next command lands; the start state has $h \ge 0$, so $h \ge 0$ at every
+instant of the run. The induction also needs each step to be solvable (recursive feasibility):
+full braking $u = u_m$ never lowers this barrier (while $v > 0$ the cart runs along its braking
+parabola, once $v \le 0$ it moves away from the wall), so it always meets the condition and the
+interval is never empty. The prediction $\hat x$ over the delay is [11]'s idea; [11] then covers
+the behaviour between samples with a robustness margin on the condition, where this lesson,
+whose plant is linear and known, computes the held period exactly and needs no margin.
+{{claim:sd-discrete}}
+
+**What each costs.** The continuous row needs only the current state and is cheap, but long
+periods and delays break it. {{claim:sd-delay}} The discrete row needs a model of the plant
+over one period and of the delay (a predictor). It brakes for the worst instant of a period
+that has not happened yet, yet it is not the more cautious of the two at the end:
+{{claim:sd-closer}} For one input its admissible set is an interval; for an arm (lesson 4's energy
 barrier with many joints) the same exact condition is a second-order cone, which the filter
 solves with clarabel's cone instead of a half-plane.
 
-**Try it.** Sweep the control period: the continuous curve drops below zero once $T$ reaches
-50 ms, the discrete one stays at or above it. Raise the delay, switch the condition, and
+**Try it.** Sweep the control period and read the verdicts: the continuous condition fails at
+the long periods, the discrete one holds at every period. Raise the delay, switch the condition, and
 compare how close each run gets (dots: the samples; red: $h < 0$).
 """
 

@@ -39,9 +39,8 @@ SAMPLED_DATA = (
           lambda n, tol: (holds(tol, n["h"], "smallest h over the sweep, discrete [m]"),),
           "ref. [10]"),
     Claim("sd-closer", SD,
-          "It is not the more cautious of the two at the wall: at $T$ = 10 ms the discrete "
-          "condition lets the cart settle {gd:.0e} mm from it, where the continuous one stops "
-          "{gc:.2f} mm short.",
+          "At $T$ = 10 ms the discrete condition lets the cart settle {gd:.0e} mm from the "
+          "wall, where the continuous one stops {gc:.2f} mm short.",
           (SD_10, SD_10_D),
           lambda ms: {"gc": ms[0]["gap_min_mm"], "gd": ms[1]["gap_min_mm"],
                       "hd": ms[1]["h_min"], "hc": ms[0]["h_min"]},

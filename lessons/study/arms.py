@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..claims import by_id, sentence
 from ..core.verdict import against
 from ..energy_cbf import EnergyCBF
 from ..puma_wrist import PumaWrist
@@ -61,7 +62,7 @@ PUMA_WRIST = Guide(
         Notice("Only joints 1–3 are ever changed: the wrist center does not depend on the "
                "wrist joints.", "Fig. 7", "joint-velocity plot"),
         Notice("h = ‖p − p_obs‖² − (R + R_w)² is not a distance; the gap in millimetres is "
-               "√(h + (R + R_w)²) − (R + R_w). The article's h_min = 1.3·10⁻³ m² is 3.2 mm.",
+               "√(h + (R + R_w)²) − (R + R_w). " + sentence(by_id(PumaWrist.claims, "pw-fig7")),
                "eq. (9)", "surface-gap plot"),
     ),
     exercises=(
@@ -139,13 +140,15 @@ def _condition_holds(prediction: str) -> Outcome:
 ENERGY_CBF = Guide(
     notices=(
         Notice("The arm no longer does what the filter commands: a velocity loop turns the "
-               "command into torque, and the links answer with their inertia. With a large γ "
-               "the kinematic filter brakes too late.", "Fig. 8, eq. (13)", "gamma"),
+               "command into torque, and the links answer with their inertia. "
+               + sentence(by_id(EnergyCBF.claims, "ec-fig8")), "Fig. 8, eq. (13)", "gamma"),
         Notice("h_D ≥ 0 implies h ≥ 0 because the kinetic energy is never negative, and its "
                "derivative contains the command, so the condition is one linear row in q̇_d.",
                "eq. (14)", "mode"),
         Notice("The ghosts run the other two filters on the same scene; the sweep finds where "
                "the kinematic one breaks.", "Figs. 8–9", "Find where it breaks"),
+        Notice(sentence(by_id(EnergyCBF.claims, "ec-stall")), "sampling",
+               "joint-velocity plot, condition"),
     ),
     exercises=(
         Exercise("breaks", "With the kinematic filter on the dynamic arm, what is the smallest "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..claims import by_id, sentence
 from ..core.verdict import compared
 from ..disk_2d import Disk2D
 from ..phase_plane import PhasePlane
@@ -47,12 +48,12 @@ PHASE_PLANE = Guide(
         Notice("The safe set is not the box of bounds: near p_M while still moving right, no "
                "input within u_m can stop the cart in time. Its corners are the braking "
                "parabolas through p_D and p_d.", "Fig. 2, eq. (5)", "u_min, u_max"),
-        Notice("A larger γ lets the state run closer to the boundary before the filter acts; "
-               "a small γ brakes early and far from it. The three trails are whole runs at "
-               "γ = 1, 5, 25.", "Fig. 3", "gamma"),
+        Notice(sentence(by_id(PhasePlane.claims, "pp-fig3")), "Fig. 3", "gamma"),
         Notice("Each of h₁…h₄ has relative degree one: the input appears in its derivative, "
                "so each becomes one row a·u ≥ b of the QP, and the filter changes u_des only "
                "when a row would be violated.", "eqs. (2)–(3), (5)", "Live QP panel"),
+        Notice(sentence(by_id(PhasePlane.claims, "pp-chatter")), "sampling",
+               "input plot, condition"),
     ),
     exercises=(
         Exercise("closer", "The nominal input pushes the cart left (u_des = −1 m/s²). Which run "
@@ -94,13 +95,13 @@ def _gamma_distance(prediction: str) -> Outcome:
 
 DISK_2D = Guide(
     notices=(
-        Notice("The filter is a projection: with one barrier row, u* is u_des moved onto the "
-               "half-plane of inputs that keep ḣ ≥ −γh, clipped to the input box. The inset "
-               "draws it in control space.", "eqs. (7)–(8)", "drag the obstacle"),
-        Notice("Smaller γ keeps a wider berth; larger γ skims the disk. h stays positive in "
-               "every run.", "Figs. 4–5", "gamma"),
-        Notice("The barrier's form matters at equal γ: the squared clearance of eq. (6) slows "
-               "the approach more than the plain distance does.", "eq. (6)", "barrier"),
+        Notice("The filter picks the admissible input nearest to u_des. "
+               + sentence(by_id(Disk2D.claims, "d2-projection")) + " The inset draws it in "
+               "control space.", "eqs. (7)–(8)", "drag the obstacle"),
+        Notice(sentence(by_id(Disk2D.claims, "d2-fig4")) + " "
+               + sentence(by_id(Disk2D.claims, "d2-fig5")), "Figs. 4–5", "gamma"),
+        Notice("The barrier's form matters at equal γ. "
+               + sentence(by_id(Disk2D.claims, "d2-squared")), "eq. (6)", "barrier"),
     ),
     exercises=(
         Exercise("form", "At γ = 1, which barrier keeps the point farther from the disk: the "

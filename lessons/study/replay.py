@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..claims import by_id, sentence
 from ..core.verdict import compared
 from ..human_replay import NEAR_M, HumanReplay
 from .model import Exercise, Guide, Notice, Outcome, choice, table
@@ -46,11 +47,11 @@ HUMAN_REPLAY = Guide(
         Notice("The barrier h(d, ḋ) asks for more room while the box approaches: the braking "
                "distance ḋ²/(2a_max) is added to the distance it needs.", "eq. (17), Fig. 12",
                "a_max"),
-        Notice("A lower γ brakes earlier: the arm spends less of the replay close to the "
-               "box (fewer seconds within 8 cm at γ = 1 than at γ = 10).", "Fig. 13",
-               "gamma"),
+        Notice(sentence(by_id(HumanReplay.claims, "hr-fig13")), "Fig. 13", "gamma"),
         Notice("The robot executes commands τ late; the predictor evaluates the barrier where "
-               "robot and box will be when the command lands.", "Fig. 14", "predictor, delay"),
+               "robot and box will be when the command lands. "
+               + sentence(by_id(HumanReplay.claims, "hr-fig14")), "Fig. 14",
+               "predictor, delay"),
     ),
     exercises=(
         Exercise("predictor", "Set the actuation delay to 0.15 s and turn the predictor off. "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..claims import by_id, sentence
 from ..sampled_data import SampledData
 from .model import Exercise, Guide, Notice, Outcome, choice, first_failure, table
 
@@ -75,11 +76,12 @@ SAMPLED_DATA = Guide(
                "promises safety only as T and τ go to zero.", "eq. (2), refs. [10]-[11]",
                "control_period, delay"),
         Notice("The discrete condition bounds the whole held period from the state when the "
-               "command lands: h never falls below (1 − min(γT, 1)) times where it started, "
-               "so it stays positive for every T.", "ref. [10]", "condition"),
-        Notice("It pays for that with a model of the plant and the delay, and by braking for "
-               "a period not yet lived: at long periods it reaches the wall later.",
-               "ref. [11]", "Find where it breaks"),
+               "command lands: h never falls below (1 − min(γT, 1)) times where it started. "
+               + sentence(by_id(SampledData.claims, "sd-discrete")), "refs. [10]-[11]",
+               "condition"),
+        Notice("It pays for that with a model of the plant and the delay, not with distance. "
+               + sentence(by_id(SampledData.claims, "sd-closer")), "ref. [11]",
+               "Find where it breaks"),
     ),
     exercises=(
         Exercise("defaults", "At the defaults (T = 50 ms, τ = 20 ms) with the continuous "
