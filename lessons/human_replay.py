@@ -328,9 +328,9 @@ class HumanReplay(Lesson):
         self.live.defer_rows(lambda: self.rows(terms))
         reason = (infeasible_reason(terms.rows.A, res)
                   if res.status in BAD else 0)
-        # A face names the code with ``self.reasons`` (REASONS in core/diagnosis.py).
-        self.live.extra = {"infeasible reason (code)": float(reason),
-                           "rows without authority, not imposed": float(terms.uncontrolled)}
+        # The reason of an infeasible step is shown in words from the ``reason`` column
+        # (``Lesson.live_reason``), never as its code.
+        self.live.extra = {"rows without authority, not imposed": float(terms.uncontrolled)}
         self._passes.pop(0)
         self._passes.append((P, vel))  # now [pass k - n_delay, ..., pass k]
         self._record(res, terms, reason, ee_filter)

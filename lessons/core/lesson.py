@@ -250,6 +250,15 @@ class Lesson(ABC):
             metrics["within_tolerance"] = 1.0 if tol.judge(metrics) else 0.0
         return metrics
 
+    def live_reason(self) -> str:
+        """Why the last step was infeasible, in words ("" when it was feasible, or when the
+        lesson records no ``reason`` column): faces show this, never the code."""
+        h = self.history
+        if not len(h) or "reason" not in h.index:
+            return ""
+        code = int(h["reason"][-1])
+        return self.reasons.get(code, f"reason {code}") if code else ""
+
     def minima(self, **columns: str) -> dict[str, float]:
         """The smallest value of each column so far, by metric name: minima(h_min="h")."""
         if not len(self.history):

@@ -167,7 +167,8 @@ class LessonPanels:
         self.tally.update(lesson.history)  # the charts' clock may not have run since the last step
         self._shell.show_status(self.tally)
         self.equations.content = equation_html(lesson.live.rows, lesson.live.result,
-                                               self._metrics.get("filter_us_median"))
+                                               self._metrics.get("filter_us_median"),
+                                               reason=lesson.live_reason())
         self.extra.content = extra_html(lesson.live.extra)
         self.legend.content = legend_html(legend)
 

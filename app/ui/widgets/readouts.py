@@ -128,8 +128,9 @@ def critical_rows(rows: Sequence[Row], u: np.ndarray | None, limit: int) -> list
 
 
 def equation_html(rows: Sequence[Row], result: FilterResult | None,
-                  median_us: float | None, max_rows: int = 6) -> str:
-    """The live CBF condition ḣ + α(h) ≥ 0 for every barrier row, with the filter outcome."""
+                  median_us: float | None, max_rows: int = 6, reason: str = "") -> str:
+    """The live CBF condition ḣ + α(h) ≥ 0 for every barrier row, with the filter outcome
+    and, for an infeasible step, the lesson's reason in words (``Lesson.live_reason``)."""
     if not rows:
         return ('<div class="cbf-eq"><p class="cbf-dim">Press play or step: the live QP rows '
                 'appear after the first filter step.</p></div>')
@@ -145,7 +146,15 @@ def equation_html(rows: Sequence[Row], result: FilterResult | None,
     head = (f'<tr><th>CBF</th><th>h</th><th>{HDOT}</th><th>{ALPHA}</th>'
             f'<th title="ḣ + α(h): the row holds when this is ≥ 0">margin</th><th></th></tr>')
     return (f'<div class="cbf-eq"><div class="cbf-eq-cond">each row enforces {CONDITION}'
-            f'</div><table>{head}{body}</table>{_result_html(result, median_us)}</div>')
+            f'</div><table>{head}{body}</table>{_result_html(result, median_us)}'
+            f'{_reason_html(reason)}</div>')
+
+
+def _reason_html(reason: str) -> str:
+    if not reason:
+        return ""
+    return (f'<div class="cbf-eq-foot cbf-bad cbf-reason">why infeasible: '
+            f"{html.escape(reason)}</div>")
 
 
 def _result_html(result: FilterResult | None, median_us: float | None) -> str:
@@ -175,15 +184,24 @@ def metrics_html(metrics: Mapping[str, float], stale: bool = False) -> str:
     """Summary metrics of the run (the counts and the median filter time are shown
     elsewhere); ``stale`` greys them out while the run is recomputed."""
     skip = {"steps", "infeasible_steps", "filter_us_median"}
-    items = "".join(f'<div><span class="cbf-dim">{html.escape(str(k))}</span> '
-                    f'<b>{num(float(v))}</b></div>' for k, v in metrics.items()
-                    if k not in skip and isinstance(v, int | float | np.number))
+    items = "".join(f'<div><span class="cbf-dim">{html.escape(label)}</span> '
+                    f"<b>{shown}</b></div>" for label, shown in
+                    (_metric_item(k, v) for k, v in metrics.items()
+                     if k not in skip and isinstance(v, int | float | np.number)))
     if not items:
         return ""
     if stale:
         return (f'<div class="cbf-metrics cbf-stale" title="recomputing the run after an '
                 f'edit: numbers of the part recomputed so far">{items}</div>')
     return f'<div class="cbf-metrics">{items}</div>'
+
+
+def _metric_item(name: str, value: float) -> tuple[str, str]:
+    """A metric as shown: the lesson's verdict (``within_tolerance``, from its Tolerance) in
+    words, every other metric by its name and number."""
+    if name == "within_tolerance":
+        return "verdict (the lesson's tolerance)", "holds" if value else "violated"
+    return name, num(float(value))
 
 
 def legend_html(entries: Sequence[tuple[str, tuple[int, int, int]]]) -> str:
