@@ -10,10 +10,12 @@ from fastapi import FastAPI, Request, Response
 from lessons import REGISTRY
 
 from .. import jobs
+from ..web.class_password import ClassPassword
 from ..web.origins import OriginPolicy, tell_refused
 from .errors import ApiError
 from .intake import Slots
 from .limits import Limits
+from .login import add_class_password
 from .routes import (
     add_fallback_routes,
     add_info_routes,
@@ -28,12 +30,14 @@ SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
 
 def create_app(max_concurrent_runs: int = 2, limits: Limits | None = None,
                origins: OriginPolicy | None = None,
-               runner: jobs.JobRunner | None = None) -> FastAPI:
+               runner: jobs.JobRunner | None = None,
+               password: ClassPassword | None = None) -> FastAPI:
     """The API for whatever lessons ``REGISTRY`` holds now; OpenAPI docs at /docs.
 
     ``origins``: which web pages may POST (default: none but pages of this machine's loopback
     addresses, which a caller that knows its ports should widen with ``with_ports``);
-    ``runner``: the job runner the runs go to (default: the process-wide one)."""
+    ``runner``: the job runner the runs go to (default: the process-wide one); ``password``:
+    the class password every route but the health probe asks for (``app.api.login``)."""
     service = Service(limits or Limits(), Slots(max_concurrent_runs),
                       runner=runner or jobs.runner())
 
@@ -51,6 +55,7 @@ def create_app(max_concurrent_runs: int = 2, limits: Limits | None = None,
     app.state.origins = origins or OriginPolicy(frozenset())
     app.state.check_host = False  # ``start_api`` sets it: a test client's host is made up
     app.add_exception_handler(ApiError, _api_error)
+    add_class_password(app, password)  # inside the origin guard: a foreign page is refused first
     app.middleware("http")(_origin_guard)
     add_info_routes(app, service)
     add_recording_routes(app, service)

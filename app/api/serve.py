@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import uvicorn
 from fastapi import FastAPI
 
+from ..web.class_password import ClassPassword
 from ..web.origins import OriginPolicy
 from .app import create_app
 from .connections import GuardedH11, raise_file_limit
@@ -53,7 +54,8 @@ def _bind(host: str, port: int) -> socket.socket:
 
 
 def start_api(host: str = "127.0.0.1", port: int = 8000, app: FastAPI | None = None,
-              timeout: float = 10.0, origins: OriginPolicy | None = None) -> ApiHandle:
+              timeout: float = 10.0, origins: OriginPolicy | None = None,
+              password: ClassPassword | None = None) -> ApiHandle:
     """Serve the API from a daemon thread and return once it accepts connections.
 
     uvicorn 0.56 installs signal handlers only in the main thread, so Ctrl+C still reaches
@@ -63,7 +65,7 @@ def start_api(host: str = "127.0.0.1", port: int = 8000, app: FastAPI | None = N
     bound = sock.getsockname()[1]
     if app is None:  # pages of the API's own address may post (its docs' "Try it out")
         policy = origins or OriginPolicy(frozenset())
-        app = create_app(origins=policy.with_ports(host, [bound]))
+        app = create_app(origins=policy.with_ports(host, [bound]), password=password)
     app.state.check_host = True  # served on a port: its Host must name this server
     raise_file_limit()
     config = uvicorn.Config(app, host=host, port=bound, http=GuardedH11,
