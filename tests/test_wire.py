@@ -199,3 +199,52 @@ def test_a_flooding_tab_is_slowed_and_the_others_are_not(server):
     _sent, other = asyncio.run(flood())
     assert gate_of(s).wire.dropped["GuiFormDirtyMessage"] < 1500  # not all read yet: paced
     assert other < 2.0
+
+
+def test_edits_an_element_does_not_accept_are_dropped_and_logged_briefly(server, caplog):
+    """viser set any attribute a client named (a label, the callback list) and cast any value:
+    a dropdown took a value none of its options, a slider a 60 kB string, and each failing
+    callback was printed with its whole value."""
+    s, port = server
+    big = "9" * 60_000
+
+    async def attack() -> tuple[str, str, object]:
+        tab = ViserTab(f"ws://127.0.0.1:{port}")
+        await tab.open()
+        nav = await tab.wait_for("Lesson")
+        session = await asyncio.to_thread(sessions_of(s).wait_for_one, 15.0)
+        sliders = [g for g in tab.gui.values() if g.type in ("GuiSliderMessage",
+                                                             "GuiNumberMessage")]
+        for g in [nav, *sliders]:
+            for updates in ({"value": big}, {"value": [big]}, {"value": None},
+                            {"label": "pwned"}, {"update_cb": 1}, {"value": 1, "label": "x"}):
+                await tab.send({"type": "GuiUpdateMessage", "uuid": g.uuid,
+                                "updates": updates})
+        await tab.set("Lesson", HumanReplay.title)  # a valid edit still works
+        await asyncio.to_thread(wait_until, lambda: session.lesson.id == HumanReplay.id,
+                                15.0, "the valid edit")
+        handle = s.get_clients()[session.client.client_id].gui._gui_input_handle_from_uuid[
+            nav.uuid]
+        label = handle._impl.props.label
+        await tab.close()
+        return label, session.lesson.id, session.notifier.errors
+
+    with caplog.at_level("INFO"):
+        label, lesson_id, errors = asyncio.run(attack())
+    assert label == "Lesson" and lesson_id == HumanReplay.id and not errors
+    assert gate_of(s).wire.dropped["a GuiUpdateMessage its element does not accept"] >= 6
+    assert len(caplog.text) < 5000
+
+
+def test_a_failing_gui_callback_is_logged_in_a_few_lines_a_few_times(caplog):
+    from app.ui import client_edits
+
+    client_edits._reports.clear()
+    with caplog.at_level("ERROR"):
+        for _ in range(50):
+            try:
+                {}["9" * 1_000_000]
+            except KeyError as exc:
+                client_edits.report(exc)
+    assert len(caplog.records) == client_edits.MAX_REPORTS
+    assert len(caplog.text) < 10 * 2000

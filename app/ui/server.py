@@ -26,6 +26,7 @@ from lessons.core.lesson import Lesson
 from .. import jobs
 from ..web import gate
 from ..web.origins import OriginPolicy
+from . import client_edits
 from .files import MAX_UPLOAD_BYTES
 from .session import START_AFTER_S, Session
 from .widgets.style import apply_theme
@@ -139,6 +140,7 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
     are the pages allowed besides the server's own addresses (see ``app.web.gate``);
     ``start_after``: seconds a tab waits for its page to render before it plays anyway."""
     _quiet_closed_tabs()
+    client_edits.install_brief_errors()
     front = gate.Gate(origins or OriginPolicy(frozenset()), max_upload=MAX_UPLOAD_BYTES)
     with gate.installed(front):
         server = viser.ViserServer(host=host, port=port, label="CBF Lab", verbose=verbose)
@@ -159,6 +161,7 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
     server.on_client_disconnect(sessions.disconnect)
     front.on_upload_refused = lambda conn, name, text: _upload_refused(
         server, sessions, conn, name, text)
+    front.check_edit = client_edits.edit_checker(server)
     return server
 
 

@@ -79,13 +79,17 @@ class Gate:
     refused: int = 0  # handshakes turned away (tests, diagnostics)
     max_upload: int = 8 * 1024 * 1024
     on_upload_refused: wire.UploadRefused | None = None  # (connection, file name, message)
+    check_edit: wire.EditCheck | None = None  # (uuid, updates): may viser apply this edit?
     wire: wire.WireStats = field(default_factory=wire.WireStats)
     _files: dict[str, tuple[bytes, bytes]] = field(default_factory=dict)
 
     def guard(self, connection: Any) -> None:
         """Put the whitelist of ``app.web.wire`` in front of a new connection's frames."""
         wire.guard(connection, wire.ConnectionFilter(
-            self.wire, self.max_upload, self._upload_refused, connection))
+            self.wire, self.max_upload, self._upload_refused, connection, self._check_edit))
+
+    def _check_edit(self, uuid: str, updates: object) -> bool:
+        return self.check_edit is None or self.check_edit(uuid, updates)
 
     def _upload_refused(self, connection: Any, name: str, message: str) -> None:
         if self.on_upload_refused is not None:

@@ -14,7 +14,8 @@ dropped unless it is one CBF Lab needs:
   as soon as more bytes arrive than were declared, so at most ``max_upload`` bytes per
   transfer are ever held;
 * a GUI edit is at most ``MAX_EDIT`` bytes (the page bridge's messages are 4 kB; a number or
-  a slider a few bytes).
+  a slider a few bytes), and sets only a value its element accepts (``check_edit``, see
+  ``app.ui.client_edits``).
 
 A tab that sends faster than ``RATE`` frames a second is read more slowly (its own messages
 wait; nothing is dropped and no other tab notices). Dropped frames are counted, and logged
@@ -48,6 +49,7 @@ MAX_PARTS = 65536
 RATE = 300.0  # frames per second a tab may send, on average
 BURST = 600.0
 UploadRefused = Callable[[Any, str, str], None]  # (connection, file name, message)
+EditCheck = Callable[[str, object], bool]  # (element uuid, updates): may viser apply it?
 
 
 class _Head(msgspec.Struct):
@@ -59,6 +61,11 @@ class _Start(msgspec.Struct):
     filename: str
     part_count: int
     size_bytes: int
+
+
+class _Edit(msgspec.Struct):
+    uuid: str
+    updates: Any
 
 
 class _Part(msgspec.Struct):
@@ -90,8 +97,9 @@ class WireStats:
         self.dropped[kind] += 1
         if kind not in self._logged and len(self._logged) < 64:
             self._logged.add(kind)
+            ours = kind.startswith(("a ", "an "))  # a description, not the client's text
             log.warning("a tab sent %s, which CBF Lab does not accept; dropped (logged once)",
-                        _brief(kind))
+                        kind if ours else _brief(kind))
 
 
 def _brief(text: str, limit: int = 40) -> str:
@@ -102,9 +110,10 @@ class ConnectionFilter:
     """The whitelist for one websocket connection (see the module docstring)."""
 
     def __init__(self, stats: WireStats, max_upload: int,
-                 on_upload_refused: UploadRefused | None = None, connection: Any = None
-                 ) -> None:
+                 on_upload_refused: UploadRefused | None = None, connection: Any = None,
+                 check_edit: EditCheck | None = None) -> None:
         self.stats = stats
+        self.check_edit = check_edit
         self.max_upload = max_upload
         self.on_upload_refused = on_upload_refused
         self.connection = connection
@@ -125,13 +134,28 @@ class ConnectionFilter:
         if kind not in ALLOWED:
             self.stats.drop(kind)
             return False
-        if kind == "GuiUpdateMessage" and len(frame) > MAX_EDIT:
-            self.stats.drop("an oversized GuiUpdateMessage")
-            return False
+        if kind == "GuiUpdateMessage":
+            return self._edit(frame)
         if kind == "FileTransferStartUpload":
             return self._start(frame)
         if kind == "FileTransferPart":
             return self._part(frame)
+        return True
+
+    def _edit(self, frame: bytes) -> bool:
+        if len(frame) > MAX_EDIT:
+            self.stats.drop("an oversized GuiUpdateMessage")
+            return False
+        if self.check_edit is None:
+            return True
+        try:
+            edit = msgspec.msgpack.decode(frame, type=_Edit)
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            self.stats.drop("a malformed GuiUpdateMessage")
+            return False
+        if not self.check_edit(edit.uuid, edit.updates):
+            self.stats.drop("a GuiUpdateMessage its element does not accept")
+            return False
         return True
 
     def _start(self, frame: bytes) -> bool:
