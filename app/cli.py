@@ -16,9 +16,11 @@ from lessons.recording import RecordingError, load_recording
 from lessons.version import VERSION
 
 from . import claims_cli, jobs
-from .cli_args import port_number, worker_count
+from .cli_args import worker_count
 from .runs import run_csv, run_json_file, run_lesson, show_value, sweep_csv, sweep_table
-from .web.origins import OriginError, OriginPolicy
+from .serve_cli import add_serve_parser, serve
+from .web.class_password import PasswordError
+from .web.origins import OriginError
 
 EXIT_BAD_INPUT = 2
 
@@ -28,20 +30,7 @@ def _parser() -> argparse.ArgumentParser:
                                  "functions as safety filters, interactive and headless.")
     ap.add_argument("--version", action="version", version=f"cbf-lab {VERSION}")
     sub = ap.add_subparsers(dest="command")
-    s = sub.add_parser("serve", help="start the web UI and the REST API (default command)")
-    s.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
-    s.add_argument("--port", type=port_number, default=8080, help="UI port (default 8080)")
-    s.add_argument("--api-port", type=port_number, default=8000,
-                   help="REST API port, docs at /docs (default 8000; 0 picks a free one)")
-    s.add_argument("--allowed-origin", action="append", default=[], metavar="URL",
-                   help="also accept browser pages from this origin, e.g. the address of a "
-                        "proxy in front (https://lab.example.org); repeatable")
-    s.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="serve a class: N UI processes behind nginx on --port, the API at "
-                        "/api/ of the same port (default 1: one process, no nginx)")
-    s.add_argument("--no-nginx", action="store_true",
-                   help="with --workers: the UI processes listen on --port, --port+1, ... "
-                        "themselves, for an nginx on another machine (deploy/)")
+    add_serve_parser(sub)
     s = sub.add_parser("lessons", help="list lessons and their parameters")
     s.add_argument("--json", action="store_true", help="machine-readable output")
     s = sub.add_parser("run", help="run a lesson headless; CSV to stdout by default")
@@ -76,10 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = args.command or "serve"
     try:
         if command == "serve":
-            if getattr(args, "workers", 1) != 1 or getattr(args, "no_nginx", False):
-                return _serve_class(args)
-            return _serve(getattr(args, "host", "127.0.0.1"), getattr(args, "port", 8080),
-                          getattr(args, "api_port", 8000), getattr(args, "allowed_origin", []))
+            return serve(args if args.command else _parser().parse_args(["serve"]))
         if command == "lessons":
             return _lessons(args.json)
         if command == "run":
@@ -98,49 +84,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyError as err:
         print(f"cbf-lab: {err.args[0]}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except (OSError, OriginError) as err:
+    except (OSError, OriginError, PasswordError) as err:
         print(f"cbf-lab: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 1
-
-
-def _serve(host: str, port: int, api_port: int, allowed: Sequence[str] = ()) -> int:
-    """The API first, in a background thread, so it answers while the UI blocks this one.
-    Pages of the UI's and the API's own addresses, and of ``allowed`` origins, may drive
-    either (see ``app.web.origins``)."""
-    from .api import start_api
-
-    origins = OriginPolicy.for_ports(host, [port], allowed)
-    api = start_api(host, api_port, origins=origins)
-    api_url = f"http://{_link_host(host)}:{api.port}"
-    print(f"API: {api_url}/docs", flush=True)  # the UI's address once it is served
-    try:
-        from .ui.server import serve  # viser is only imported when the UI is wanted
-
-        serve(host, port, api_url=api_url, origins=origins.with_ports(host, [api.port]))
-    finally:
-        api.stop()
-    return 0
-
-
-def _serve_class(args: argparse.Namespace) -> int:
-    """Several processes behind one port (``app.hosting``); origins are checked up front."""
-    from .hosting.supervisor import ClassConfig, serve_class
-
-    if args.workers < 1:
-        raise ParamError("--workers", "needs at least 1")
-    if not 0 < args.port < 65536:
-        raise ParamError("--port", "a class needs a fixed port (1-65535), not 0")
-    OriginPolicy.for_ports(args.host, [args.port], args.allowed_origin)  # raises OriginError
-    return serve_class(ClassConfig(host=args.host, port=args.port, workers=args.workers,
-                                   api_port=args.api_port,
-                                   allowed_origins=tuple(args.allowed_origin),
-                                   nginx=not args.no_nginx))
-
-
-def _link_host(host: str) -> str:
-    """A host a browser can open: a wildcard bind address means this machine."""
-    return "127.0.0.1" if host in ("", "0.0.0.0", "::") else host
 
 
 def _figures(out: Path) -> int:

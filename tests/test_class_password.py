@@ -97,3 +97,100 @@ def test_the_password_comes_from_a_file_or_the_environment(tmp_path):
     with pytest.raises(cp.PasswordError, match="cannot be read") as err:
         cp.from_sources(tmp_path / "missing", {})
     assert SECRET not in str(err.value)
+
+
+# -- the UI's gate --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def locked_ui():
+    from app.ui.server import build_server, stop_server
+
+    server = build_server("127.0.0.1", 0, password=cp.ClassPassword.of(SECRET),
+                          login_url="/api/login")
+    try:
+        yield server.get_port()
+    finally:
+        stop_server(server)
+
+
+def _token() -> str:
+    return cp.ClassPassword.of(SECRET).token
+
+
+def test_a_page_without_the_cookie_is_the_login_form(locked_ui):
+    import httpx
+
+    page = httpx.get(f"http://127.0.0.1:{locked_ui}/?lesson=disk-2d", timeout=10)
+    assert page.status_code == 200 and 'action="/api/login"' in page.text
+    assert 'type="password"' in page.text and "cbf-lab/app.js" not in page.text
+    assert page.headers["cache-control"] == "no-store"
+    unlocked = httpx.get(f"http://127.0.0.1:{locked_ui}/", cookies={cp.COOKIE: _token()},
+                         timeout=10)
+    assert "cbf-lab/app.js" in unlocked.text
+    assert httpx.get(f"http://127.0.0.1:{locked_ui}/cbf-lab/app.js", timeout=10
+                     ).status_code == 401
+    assert httpx.get(f"http://127.0.0.1:{locked_ui}/cbf-lab/health", timeout=10).is_success
+
+
+def test_a_websocket_without_the_cookie_is_refused(locked_ui):
+    import viser
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    url, proto = f"ws://127.0.0.1:{locked_ui}/", [f"viser-v{viser.__version__}"]
+    with pytest.raises(InvalidStatus) as refused:
+        connect(url, subprotocols=proto, open_timeout=10)
+    assert refused.value.response.status_code == 401
+    with pytest.raises(InvalidStatus):
+        connect(url, subprotocols=proto, open_timeout=10,
+                additional_headers={"Cookie": f"{cp.COOKIE}={_token()[::-1]}"})
+    with connect(url, subprotocols=proto, open_timeout=10,
+                 additional_headers={"Cookie": f"{cp.COOKIE}={_token()}"}) as ws:
+        assert ws.recv(timeout=10)
+
+
+def test_serve_options_come_from_the_environment_too(monkeypatch, capsys):
+    from app.cli import _parser
+
+    monkeypatch.setenv("CBF_LAB_PORT", "9001")
+    monkeypatch.setenv("CBF_LAB_ALLOWED_ORIGIN", "https://a.example, https://b.example")
+    monkeypatch.setenv("CBF_LAB_NO_NGINX", "1")
+    monkeypatch.setenv("CBF_LAB_PASSWORD_FILE", "/etc/cbf-lab/password")
+    args = _parser().parse_args(["serve", "--allowed-origin", "https://c.example"])
+    assert args.port == 9001 and args.no_nginx
+    assert args.allowed_origin == ["https://a.example", "https://b.example", "https://c.example"]
+    assert str(args.password_file) == "/etc/cbf-lab/password"
+    assert _parser().parse_args(["serve", "--port", "9002"]).port == 9002  # the option wins
+    monkeypatch.setenv("CBF_LAB_PORT", "eighty")
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["serve"])
+    assert "'eighty' is not a port number" in capsys.readouterr().err
+
+
+def test_serve_help_lists_every_variable():
+    import subprocess
+    import sys
+
+    from app.serve_cli import ENVIRONMENT
+
+    out = subprocess.run([sys.executable, "-m", "app", "serve", "--help"], capture_output=True,
+                         text=True, timeout=60).stdout
+    for name in (*ENVIRONMENT.values(), cp.ENV):
+        assert name in out, name
+
+
+def test_a_class_worker_gets_the_token_never_the_password(monkeypatch):
+    from app.hosting.children import ClassConfig, Launcher
+
+    monkeypatch.setenv(cp.ENV, SECRET)
+    token = cp.ClassPassword.of(SECRET).token
+    launcher = Launcher(ClassConfig(password_token=token), dict(__import__("os").environ))
+    seen = {}
+
+    def fake_popen(argv, env, **_kw):
+        seen.update(argv=argv, env=env)
+
+    monkeypatch.setattr("subprocess.Popen", fake_popen)
+    launcher.popen(["true"])
+    assert seen["env"][cp.TOKEN_ENV] == token and cp.ENV not in seen["env"]
+    assert SECRET not in " ".join(seen["argv"]) + " ".join(seen["env"].values())
+    assert cp.from_supervisor(seen["env"]).accepts(SECRET)

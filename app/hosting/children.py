@@ -9,6 +9,8 @@ import subprocess
 from dataclasses import dataclass
 from typing import Any
 
+from ..web.class_password import ENV as PASSWORD_ENV
+from ..web.class_password import TOKEN_ENV
 from . import procs
 from .nginx_conf import Site, address
 from .worker import ENV_SUPERVISOR
@@ -27,6 +29,7 @@ class ClassConfig:
     allowed_origins: tuple[str, ...] = ()
     nginx: bool = True
     nginx_binary: str | None = None
+    password_token: str = ""  # the class password's token (never the password itself)
 
     @property
     def link_host(self) -> str:
@@ -101,7 +104,11 @@ class Launcher:
         """A child in its own session: a Ctrl-C in the terminal reaches the supervisor alone,
         which then stops the children in order instead of racing them. Their stdout (viser's
         banner naming a private port) is dropped; their logs go to stderr."""
-        return subprocess.Popen(argv, env={**self.env, ENV_SUPERVISOR: str(os.getpid())},
+        env = {**self.env, ENV_SUPERVISOR: str(os.getpid())}
+        env.pop(PASSWORD_ENV, None)  # the workers get the token alone
+        if self.config.password_token:
+            env[TOKEN_ENV] = self.config.password_token
+        return subprocess.Popen(argv, env=env,
                                 stdin=stdin, stdout=subprocess.DEVNULL,
                                 start_new_session=True)
 

@@ -31,6 +31,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from ..web.class_password import LOGIN_PATH, from_supervisor
+
 EXIT_PORT_TAKEN = 3
 EXIT_BAD_INPUT = 2
 ENV_SUPERVISOR = "CBF_LAB_SUPERVISOR"  # the supervisor's pid
@@ -116,7 +118,8 @@ def run_ui(args: argparse.Namespace) -> int:
     port = int(port_text)
     _logging(f"ui:{port}")
     try:
-        server = build_server(args.host, port, api_url=args.api_url, origins=origins)
+        server = build_server(args.host, port, api_url=args.api_url, origins=origins,
+                              password=from_supervisor(), login_url=LOGIN_PATH)
     except PortBusy:
         log.error("port %d is taken; exiting", port)
         jobs.shutdown()
@@ -134,7 +137,8 @@ def run_api(args: argparse.Namespace) -> int:
     from ..api import start_api
 
     _logging(f"api:{args.port}")
-    api = start_api(args.host, int(args.port), origins=_origins(args))
+    api = start_api(args.host, int(args.port), origins=_origins(args),
+                    password=from_supervisor())
     try:
         _until_stopped()
     finally:

@@ -25,6 +25,7 @@ from lessons.core.lesson import Lesson
 
 from .. import jobs
 from ..web import gate
+from ..web.class_password import LOGIN_PATH, ClassPassword
 from ..web.origins import OriginPolicy
 from . import client_edits
 from .files import MAX_UPLOAD_BYTES
@@ -133,15 +134,21 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
                  lesson_id: str | None = None, verbose: bool = False,
                  api_url: str | None = None,
                  origins: OriginPolicy | None = None,
-                 start_after: float = START_AFTER_S) -> viser.ViserServer:
+                 start_after: float = START_AFTER_S,
+                 password: ClassPassword | None = None,
+                 login_url: str | None = None) -> viser.ViserServer:
     """Start the viser server (port 0: any free port, read it with ``server.get_port()``).
     ``registry`` and ``lesson_id`` override the lessons offered and the first one opened;
     ``api_url`` (the REST API's base URL) adds a link to its docs to every tab; ``origins``
     are the pages allowed besides the server's own addresses (see ``app.web.gate``);
-    ``start_after``: seconds a tab waits for its page to render before it plays anyway."""
+    ``start_after``: seconds a tab waits for its page to render before it plays anyway;
+    ``password``: the class password every page and websocket asks for, its login form
+    posting to ``login_url`` (default: the API's, from ``api_url``)."""
     _quiet_closed_tabs()
     client_edits.install_brief_errors()
-    front = gate.Gate(origins or OriginPolicy(frozenset()), max_upload=MAX_UPLOAD_BYTES)
+    front = gate.Gate(origins or OriginPolicy(frozenset()), max_upload=MAX_UPLOAD_BYTES,
+                      password=password,
+                      login_url=login_url or f"{api_url or ''}{LOGIN_PATH}")
     with gate.installed(front):
         server = viser.ViserServer(host=host, port=port, label="CBF Lab", verbose=verbose)
     if port and server.get_port() != port:  # viser moved on to a free port by itself
@@ -214,10 +221,10 @@ def _interrupt(signum: int, frame: Any) -> None:
 
 
 def serve(host: str = "127.0.0.1", port: int = 8080, api_url: str | None = None,
-          origins: OriginPolicy | None = None) -> None:
+          origins: OriginPolicy | None = None, password: ClassPassword | None = None) -> None:
     """Run CBF Lab until Ctrl-C."""
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    server = build_server(host, port, api_url=api_url, origins=origins)
+    server = build_server(host, port, api_url=api_url, origins=origins, password=password)
     signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it as cleanly as Ctrl-C
     print(f"CBF Lab running at http://{host}:{server.get_port()}  (Ctrl-C to stop)",
           flush=True)

@@ -30,6 +30,7 @@ from pathlib import Path
 
 COOKIE = "cbf_lab_class"
 ENV = "CBF_LAB_PASSWORD"
+TOKEN_ENV = "CBF_LAB_CLASS_TOKEN"  # how a class's supervisor hands its workers the token
 LOGIN_PATH = "/api/login"
 WRONG_TRY_DELAY_S = 1.0
 MAX_LENGTH = 256
@@ -99,6 +100,14 @@ def from_sources(file: Path | None, env: Mapping[str, str] | None = None
         return _checked(text, f"--password-file {file}")
     text = env.get(ENV)
     return None if text is None else _checked(text, ENV)
+
+
+def from_supervisor(env: Mapping[str, str] | None = None) -> ClassPassword | None:
+    """A class worker's password: the token its supervisor put in its environment."""
+    token = (os.environ if env is None else env).get(TOKEN_ENV, "")
+    if token and (len(token) != 64 or any(c not in "0123456789abcdef" for c in token)):
+        raise PasswordError(f"{TOKEN_ENV}: not a token")
+    return ClassPassword(token) if token else None
 
 
 def _checked(text: str, where: str) -> ClassPassword:

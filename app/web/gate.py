@@ -43,6 +43,7 @@ from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
 from . import wire
+from .class_password import LOGIN_PATH, ClassPassword, login_page
 from .origins import OriginPolicy, tell_refused
 
 log = logging.getLogger("cbf_lab.gate")
@@ -81,6 +82,8 @@ class Gate:
     on_upload_refused: wire.UploadRefused | None = None  # (connection, file name, message)
     check_edit: wire.EditCheck | None = None  # (uuid, updates): may viser apply this edit?
     wire: wire.WireStats = field(default_factory=wire.WireStats)
+    password: ClassPassword | None = None  # with one, nothing but health passes without it
+    login_url: str = LOGIN_PATH  # where the login form posts (the API's /api/login)
     _files: dict[str, tuple[bytes, bytes]] = field(default_factory=dict)
 
     def guard(self, connection: Any) -> None:
@@ -129,6 +132,9 @@ class Gate:
         path = request.path.partition("?")[0]
         if any(len(segment) > MAX_SEGMENT for segment in path.split("/")):
             return _plain(http.HTTPStatus.NOT_FOUND, "not found\n")
+        if self.password is not None and path != PREFIX + "health" and \
+                not self.password.admits(request.headers):
+            return self._login(request, path)
         if request.headers.get("Upgrade", "").lower() == "websocket":
             origin = request.headers.get("Origin")
             if not self.policy.allows(origin, host):
@@ -146,6 +152,17 @@ class Gate:
                 return _plain(http.HTTPStatus.NOT_FOUND, "not found\n")
             return self._respond(request, name, STATIC[name])
         return viser_process(connection, request) if viser_process is not None else None
+
+
+    def _login(self, request: Request, path: str) -> Response:
+        """No class cookie: the page becomes the login form; a websocket or a file, 401."""
+        if path in ("/", "/index.html") and \
+                request.headers.get("Upgrade", "").lower() != "websocket":
+            body = login_page(self.login_url).encode()
+            return Response(http.HTTPStatus.OK, "OK", Headers({
+                "Content-Type": "text/html; charset=utf-8", "Content-Length": str(len(body)),
+                "Cache-Control": "no-store", **PAGE_HEADERS}), body)
+        return _plain(http.HTTPStatus.UNAUTHORIZED, "this class needs its password\n")
 
 
 def _plain(status: http.HTTPStatus, text: str) -> Response:
