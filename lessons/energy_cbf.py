@@ -152,7 +152,8 @@ class EnergyCBF(Lesson):
         Plot("energy barrier h_D", ("h_D",), "J", symlog=0.1),
         Plot("kinetic energy", ("kinetic",), "J"),
         Plot("velocity tracking error", ("track_err",), "rad/s"),
-        Plot("QP time", ("filter_us", "filter_us_median"), "µs"),
+        # Log axis: a loaded machine's 4-15 ms spikes would flatten the 20-50 µs steps.
+        Plot("QP time", ("filter_us", "filter_us_median"), "µs", log_y=True),
     )
     compare_values = (2.0, 20.0, 200.0)
     compare_signal = "h"  # Figure 8: h(q) over time for several γ

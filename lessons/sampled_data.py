@@ -119,8 +119,9 @@ class SampledData(Lesson):
         Param("duration", 4.0, "simulated time", "s", min=0.01, max=60.0, resets=True),
     )
     plots = (
-        Plot("barrier h (braking room)", ("h",), "m"),
-        Plot("gap to the wall", ("gap_mm",), "mm"),
+        # Symmetric-log: a millimetre's overshoot stays visible next to a metre of room.
+        Plot("barrier h (braking room)", ("h",), "m", symlog=1e-4),
+        Plot("gap to the wall", ("gap_mm",), "mm", symlog=0.1),
         Plot("input: desired, commanded, applied", ("u_des", "u_cmd", "u"), "m/s²"),
     )
     compare_param = "control_period"

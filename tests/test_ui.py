@@ -281,10 +281,9 @@ def test_switching_lesson_rebuilds_gui_and_scene(make_session):
 # -- comparison trails -------------------------------------------------------------------------
 def test_comparison_trails_arrive_and_are_drawn(make_session):
     s = make_session("phase-plane")
-    deadline = time.monotonic() + 4.0
-    while s.jobs.comparison is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert s.jobs.comparison is not None and len(s.jobs.comparison) == 3
+    # A cold worker pool on a loaded 2-core machine takes seconds: wait for what is checked.
+    wait_until(lambda: s.jobs.comparison is not None, timeout=60, what="the comparison runs")
+    assert len(s.jobs.comparison) == 3
     run_frames(s, 1)
     assert {f"{ROOT}/compare_{i}" for i in range(3)} <= s.view.renderer.names
     s.panels.compare.value = False

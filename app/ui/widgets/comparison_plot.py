@@ -42,12 +42,17 @@ def _color(colors: Sequence[Color], i: int) -> str:
 
 
 def signal_plot(lesson: Lesson) -> Plot:
-    """The lesson's live plot of its compare signal (its axis settings carry over), or a
-    plain one."""
+    """The lesson's live plot of its compare signal (its axis settings carry over): the one
+    that shows the signal itself, else the one that shows it per variant (lesson 4 plots
+    ``h_none``, ``h_kinematic``, ``h_energy`` and compares ``h``), else a plain one."""
+    signal = str(lesson.compare_signal)
     for plot in lesson.plots:
-        if lesson.compare_signal in plot.series:
+        if signal in plot.series:
             return plot
-    return Plot(str(lesson.compare_signal), (str(lesson.compare_signal),))
+    for plot in lesson.plots:
+        if plot.series and all(s.startswith(f"{signal}_") for s in plot.series):
+            return plot
+    return Plot(signal, (signal,))
 
 
 def live_on_grid(grid: np.ndarray, history: History, column: str) -> np.ndarray:
