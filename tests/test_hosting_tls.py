@@ -1,7 +1,8 @@
-"""HTTPS in front of CBF Lab: the configuration ``python -m app.hosting.nginx_conf --tls-cert
---tls-key --server-name`` writes, served by a real nginx on loopback with a self-signed
-certificate. A page, the API and a tab's websocket (wss) go through it; plain HTTP redirects;
-a request naming another host gets nothing of ours."""
+"""HTTPS in front of a class with a password: the configuration ``python -m
+app.hosting.nginx_conf --tls-cert --tls-key --server-name`` writes, served by a real nginx on
+loopback with a self-signed certificate, two UI workers and the API behind it, all asking for
+the class password. A page, the API and a tab's websocket (wss) go through it once logged in;
+plain HTTP redirects."""
 
 from __future__ import annotations
 
@@ -13,16 +14,19 @@ from pathlib import Path
 import httpx
 import pytest
 import viser
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from app.api import start_api
 from app.hosting import nginx_conf, procs, proxy
 from app.ui.server import build_server, stop_server
+from app.web.class_password import LOGIN_PATH, ClassPassword
 from app.web.origins import OriginPolicy
 from tests.needs import missing
 from tests.waiting import wait_until
 
 NAME = "localhost"
+SECRET = "a class password"
 
 
 def _self_signed(tmp: Path) -> tuple[Path, Path]:
@@ -46,9 +50,12 @@ def https_class(tmp_path_factory):
     public, plain = procs.free_port(), procs.free_port()
     origin = f"https://{NAME}:{public}"
     policy = OriginPolicy.for_ports("127.0.0.1", [], [origin])
-    api = start_api("127.0.0.1", 0, origins=policy)
-    ui = build_server("127.0.0.1", 0, origins=policy, api_url=f"{origin}/api")
-    site = nginx_conf.Site(f"127.0.0.1:{public}", (f"127.0.0.1:{ui.get_port()}",),
+    password = ClassPassword.of(SECRET)
+    api = start_api("127.0.0.1", 0, origins=policy, password=password)
+    uis = [build_server("127.0.0.1", 0, origins=policy, api_url=origin, password=password,
+                        login_url=LOGIN_PATH) for _ in range(2)]  # two workers
+    site = nginx_conf.Site(f"127.0.0.1:{public}",
+                           tuple(f"127.0.0.1:{ui.get_port()}" for ui in uis),
                            (f"127.0.0.1:{api.port}",), server_name=NAME,
                            tls=nginx_conf.Tls(cert, key, f"127.0.0.1:{plain}"))
     nginx = proxy.Nginx(site)
@@ -60,7 +67,8 @@ def https_class(tmp_path_factory):
     finally:
         nginx.stop()
         nginx.remove()
-        stop_server(ui)
+        for ui in uis:
+            stop_server(ui)
         api.stop()
 
 
@@ -71,19 +79,44 @@ def _answers(port: int, tls: ssl.SSLContext) -> bool:
         return False
 
 
-def test_the_page_and_the_api_are_served_over_https(https_class):
-    public, _, tls, _ = https_class
-    page = httpx.get(f"https://{NAME}:{public}/", verify=tls, timeout=10)
-    assert page.status_code == 200 and "cbf-lab/app.js" in page.text
-    lessons = httpx.get(f"https://{NAME}:{public}/api/lessons", verify=tls, timeout=10)
+def _login(public: int, tls: ssl.SSLContext, origin: str) -> str:
+    """The class form's post, as a browser sends it: the cookie it sets."""
+    r = httpx.post(f"https://{NAME}:{public}{LOGIN_PATH}", verify=tls, timeout=10,
+                   data={"password": SECRET, "next": f"{origin}/?lesson=disk-2d"},
+                   headers={"Origin": origin})
+    assert r.status_code == 303 and r.headers["location"] == f"{origin}/?lesson=disk-2d"
+    cookie = r.headers["set-cookie"]
+    assert "Secure" in cookie and "HttpOnly" in cookie  # nginx said the browser used HTTPS
+    return cookie.split(";")[0]
+
+
+def test_the_page_and_the_api_are_served_over_https_behind_the_password(https_class):
+    public, _, tls, origin = https_class
+    form = httpx.get(f"https://{NAME}:{public}/", verify=tls, timeout=10)
+    assert form.status_code == 200 and f'action="{LOGIN_PATH}"' in form.text
+    assert httpx.get(f"https://{NAME}:{public}/api/lessons", verify=tls,
+                     timeout=10).status_code == 401
+    cookie = _login(public, tls, origin)
+    for _ in range(4):  # both workers (nginx spreads new connections) let the cookie in
+        page = httpx.get(f"https://{NAME}:{public}/", verify=tls, timeout=10,
+                         headers={"Cookie": cookie})
+        assert page.status_code == 200 and "cbf-lab/app.js" in page.text
+    lessons = httpx.get(f"https://{NAME}:{public}/api/lessons", verify=tls, timeout=10,
+                        headers={"Authorization": f"Bearer {SECRET}"})
     assert lessons.status_code == 200 and lessons.json()
 
 
-def test_a_tab_opens_its_websocket_over_wss(https_class):
+def test_a_tab_opens_its_websocket_over_wss_with_the_class_cookie(https_class):
     public, _, tls, origin = https_class
+    proto = [f"viser-v{viser.__version__}"]
+    with pytest.raises(InvalidStatus) as refused:
+        connect(f"wss://{NAME}:{public}/", ssl=tls, origin=origin, open_timeout=10,
+                subprotocols=proto)
+    assert refused.value.response.status_code == 401
+    cookie = _login(public, tls, origin)
     with connect(f"wss://{NAME}:{public}/", ssl=tls, origin=origin, open_timeout=10,
-                 subprotocols=[f"viser-v{viser.__version__}"]) as ws:
-        assert ws.subprotocol == f"viser-v{viser.__version__}"
+                 subprotocols=proto, additional_headers={"Cookie": cookie}) as ws:
+        assert ws.subprotocol == proto[0]
         assert ws.recv(timeout=10)  # the server's first messages come through nginx
 
 
