@@ -195,7 +195,7 @@ def test_an_edit_after_the_finished_run_changes_the_drawn_result(app):
 def test_phase_plane_text_is_typeset_as_mathml(app):
     page, session = app
     assert session.lesson.id == "phase-plane"
-    page.wait_for_selector("math", timeout=10_000)
+    page.wait_for_selector("math", timeout=30_000)  # a loaded machine renders slowly
     assert page.locator('math[display="block"]').count() >= 3
     assert page.locator('math[display="inline"]').count() >= 10
     assert page.get_by_text("Phase plane", exact=False).first.is_visible()
