@@ -2,7 +2,7 @@
 
     model.py    Notice, Exercise, Outcome and the judging helpers
     planar.py   lessons 1 and 2    arms.py   lessons 3 and 4    replay.py   lesson 5
-    sampled.py  lesson 6
+    sampled.py  lesson 6           robust.py   lesson 8
 
 ``check(lesson_id, exercise_id, prediction)`` is a plain function of plain values, so a face
 can run it in a worker process; it raises ``PredictionError`` for a malformed prediction.
@@ -16,11 +16,13 @@ from .arms import ENERGY_CBF, PUMA_WRIST
 from .model import Exercise, Guide, Notice, Outcome, PredictionError
 from .planar import DISK_2D, PHASE_PLANE
 from .replay import HUMAN_REPLAY
+from .robust import ROBUST_MARGINS
 from .sampled import SAMPLED_DATA
 
 GUIDES: dict[str, Guide] = {"phase-plane": PHASE_PLANE, "disk-2d": DISK_2D,
                             "puma-wrist": PUMA_WRIST, "energy-cbf": ENERGY_CBF,
-                            "human-replay": HUMAN_REPLAY, "sampled-data": SAMPLED_DATA}
+                            "human-replay": HUMAN_REPLAY, "sampled-data": SAMPLED_DATA,
+                            "robust-margins": ROBUST_MARGINS}
 
 
 def check(lesson_id: str, exercise_id: str, prediction: Any) -> Outcome:
