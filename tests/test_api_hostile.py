@@ -164,3 +164,25 @@ def test_a_client_that_leaves_frees_its_slot_and_its_points(api):
 
     wait_until(lambda: fair.queue_of(jobs.runner()).waiting == 0, 5, "the points to go")
     assert freed < 3.0  # the whole sweep: ~32 × 0.4 s on one worker
+
+
+def test_a_client_that_drops_mid_body_leaves_no_traceback(api, caplog):
+    """It left a 60-line traceback per request in the server log."""
+    import logging
+
+    uvicorn_log = logging.getLogger("uvicorn")  # uvicorn's loggers do not reach the root
+    uvicorn_log.addHandler(caplog.handler)
+    with caplog.at_level("WARNING"):
+        for _ in range(3):
+            s = socket.create_connection(("127.0.0.1", api.port), timeout=10)
+            s.sendall(b"POST " + RUN.encode() + b" HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                      b"content-type: application/json\r\ncontent-length: 100000\r\n\r\n"
+                      b'{"params": ')
+            time.sleep(0.2)  # the server is reading the body
+            s.close()
+        wait_until(lambda: httpx.get(f"{api.url}/api/health").status_code == 200, 10,
+                   "the server to answer")
+        time.sleep(0.5)  # what the dropped requests log is written by now
+    uvicorn_log.removeHandler(caplog.handler)
+    assert "Traceback" not in caplog.text and not [r for r in caplog.records
+                                                   if r.levelname == "ERROR"]
