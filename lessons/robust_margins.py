@@ -63,7 +63,7 @@ class RobustMargins(Lesson):
         Param("seed", 0, "seed of the random disturbance and of the noise", kind="int",
               min=0, max=10_000, resets=True),
         Param("epsilon", 0.002, "ε of the ISSf term ‖L_g h‖²/ε: smaller is more cautious; "
-              "the run stays above h = −ε·d²/(4γ)", "m·s/(m/s)² per s", min=1e-5, max=10.0,
+              "the run stays above h = −ε·d²/(4γ)", "s³/m", min=1e-5, max=10.0,
               label="ε"),
         Param("gain", 1.0, "actual actuator gain k (the filter assumes 1): a model mismatch",
               min=0.5, max=1.5),
