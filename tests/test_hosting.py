@@ -176,6 +176,24 @@ def test_tabs_spread_over_both_workers_and_outlive_a_killed_one(a_class):
     asyncio.run(scenario())
 
 
+def _zombies_under(pid: int) -> list[int]:
+    return [p for p in procs.descendants(pid)
+            if procs.parent_of(p) == pid and not procs.alive(p) and procs._stat(p)]
+
+
+def test_a_killed_worker_leaves_no_zombies(a_class):
+    """Its job processes, orphaned, were adopted by the supervisor and never collected: two
+    zombies per killed worker, for as long as the class ran."""
+    c = a_class
+    port, victim = next((port, pid) for pid, port in c.workers().items())
+    os.kill(victim, signal.SIGKILL)
+    wait_until(lambda: procs.answers("127.0.0.1", port, timeout=0.5), 30,
+               "the worker to answer again")
+    # the orphans exit within a second of their parent; the supervisor collects them at its
+    # next probe round (every 5 s)
+    wait_until(lambda: not _zombies_under(c.proc.pid), 20, "no zombies under the supervisor")
+
+
 @pytest.mark.browser
 def test_a_page_whose_worker_dies_comes_back_on_a_live_one(a_class):
     """The real viser client in Chromium: its worker killed, it reconnects to the same URL,

@@ -171,6 +171,21 @@ class Supervisor:
                 self._nginx_not_before = now + MAX_BACKOFF_S
         if all(ch.running() and now - ch.started > SPARE_AFTER_S for ch in self.children):
             self._start_spare()  # not while a replacement is still warming up
+        if probe and self._subreaper:
+            self._reap_orphans()
+
+    def _reap_orphans(self) -> None:
+        """A killed worker's job processes are orphans that this subreaper adopts; once they
+        exit (they watch their parent) they stay zombies until collected. Collect every
+        exited child that is not one this supervisor started (those ``poll`` collects, with
+        their exit status)."""
+        me = os.getpid()
+        ours = {p.pid for p in (*(ch.proc for ch in self.children), self.spare,
+                                self.nginx.proc if self.nginx else None) if p is not None}
+        for pid in procs.descendants(me):
+            if pid not in ours and procs.parent_of(pid) == me and not procs.alive(pid):
+                with contextlib.suppress(ChildProcessError):
+                    os.waitpid(pid, os.WNOHANG)
 
     def _probe(self, child: Child, now: float) -> None:
         if procs.answers(child.host, child.port, child.health_path(), timeout=0.5):
