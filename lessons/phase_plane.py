@@ -16,6 +16,7 @@ from .core.barriers import (
 from .core.chatter import variation_per_s
 from .core.conditions import ALPHAS, CONDITIONS, Condition
 from .core.diagnosis import infeasible_reason
+from .core.hocbf import LowerPositionHOCBF, UpperPositionHOCBF
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
 from .core.safety_filter import BAD, SafetyFilter
@@ -36,6 +37,8 @@ from .core.scene import (
 )
 from .core.systems import DoubleIntegrator
 from .core.verdict import Tolerance
+
+BARRIERS = ("braking", "hocbf")
 
 TEXT = r"""
 A cart on a rail obeys $\ddot p = u$: the input is an acceleration. We want its position and
@@ -132,6 +135,13 @@ class PhasePlane(Lesson):
         Param("condition", "continuous", "barrier condition: the article's ḣ ≥ −α(h) at each "
               "sample (continuous), or h(x_{k+1}) ≥ h(x_k) − dt·α(h) over the held step "
               "(discrete, ref. [10])", kind="choice", choices=CONDITIONS),
+        Param("barrier", "braking", "position barriers: eq. (5)'s braking room (braking), or "
+              "the position-only h = p_M − p as a high-order CBF, ψ₁ = ḣ + α₁h, ψ₂ = ψ̇₁ + α₂ψ₁ "
+              "(hocbf, Xiao & Belta 2019)", kind="choice", choices=BARRIERS),
+        Param("alpha1", 2.0, "HOCBF gain α₁ of ψ₁ = ḣ + α₁h", "1/s", min=0.05, max=100.0,
+              label="α₁"),
+        Param("alpha2", 5.0, "HOCBF gain α₂ of ψ₂ = ψ̇₁ + α₂ψ₁ (in place of γ for h1, h2)",
+              "1/s", min=0.05, max=200.0, label="α₂"),
         Param("dt", 0.001, "control period; the plant is integrated exactly over it (u held "
               "constant: zero-order hold)", "s", min=1e-4, max=0.05, resets=True),
         Param("duration", 5.0, "simulated time", "s", min=0.01, max=120.0, resets=True),
@@ -160,18 +170,26 @@ class PhasePlane(Lesson):
 
     def _configure(self) -> None:
         p = self.p
+        hocbf = p["barrier"] == "hocbf"
         self.barriers = (
+            UpperPositionHOCBF(p["p_max"], p["alpha1"]) if hocbf else
             UpperPositionBraking(p["p_max"], p["u_min"]),
+            LowerPositionHOCBF(p["p_min"], p["alpha1"]) if hocbf else
             LowerPositionBraking(p["p_min"], p["u_max"]),
             AxisUpper(1, p["v_max"], name="h3"),
             AxisLower(1, p["v_min"], name="h4"),
         )
         self.condition = Condition.make(p["condition"], p["alpha"], p["gamma"], p["dt"])
+        # the HOCBF's position rows take α₂ as their gain; the velocity rows keep γ
+        position = Condition.make(p["condition"], p["alpha"], p["alpha2"], p["dt"])
+        self.conditions = (*(2 * (position if hocbf else self.condition,)),
+                           self.condition, self.condition)
         self.filter = SafetyFilter(1, 4, p["u_min"], p["u_max"])
         self._u_des = np.array([p["u_des"]])
 
     def rows(self) -> list[Row]:
-        return [b.row(self.system, self.x, self.condition) for b in self.barriers]
+        return [b.row(self.system, self.x, c) for b, c in zip(self.barriers, self.conditions,
+                                                              strict=True)]
 
     def _step(self) -> None:
         rows = self.rows()
