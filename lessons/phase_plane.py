@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .claims import text as claims_text
+from .claims.hocbf import HOCBF as HOCBF_CLAIMS
 from .claims.planar import PHASE_PLANE as CLAIMS
 from .core.barriers import (
     AxisLower,
@@ -97,6 +98,18 @@ $v$ back above zero, where the row is blind again: a cycle of a few steps (the i
 it as a band). The held step is what the continuous row cannot see; the discrete row asks for
 $h_2$ at the end of the step, where the input always acts through $p'$.
 
+**A high-order alternative** (`barrier = hocbf`). The plain position bound $h = p_M - p$
+has relative degree two: $\dot h = -v$ holds no input. Xiao and Belta (2019) chain two class-K
+terms instead, $\psi_1 = \dot h + \alpha_1 h$ and $\psi_2 = \dot\psi_1 + \alpha_2\psi_1 \ge 0$; on
+the cart $\psi_1 = \alpha_1 (p_M - p) - v$ is affine, so it is imposed as a barrier of its own
+with gain $\alpha_2$, under either condition. {{claim:pp-hocbf}} What it ignores is the input
+bound: the row asks for $u \le -\alpha_1 v + \alpha_2 \psi_1$, which lies below $u_m$ wherever
+$(\alpha_1 + \alpha_2)\, v - \alpha_1 \alpha_2 (p_M - p) > |u_m|$. Inside $\psi_1 \ge 0$ such
+states exist farther than $|u_m|/\alpha_1^2$ from the wall, where the line
+$v = \alpha_1 (p_M - p)$ allows more speed than full braking can remove. The braking barrier
+of eq. (5) was built from that bound, so its row always admits $u_m$ while $h_1 \ge 0$.
+{{claim:pp-hocbf-lost}}
+
 **Try it.** Drag the white start marker in the phase plane. Raise $\gamma$ and watch the state
 ride closer to the boundary before the filter steps in; lower it and the filter brakes early
 (Figure 3 shows three values at once): {{claim:pp-fig3}} Shrink $u_M$ and the lower-left
@@ -109,8 +122,8 @@ class PhasePlane(Lesson):
     title = "1 · Phase plane: bounded double integrator"
     summary = ("A double integrator kept inside position, velocity and input bounds by four "
                "CBFs (eq. 5); the safe set of Figure 2 and trajectories for several γ (Figure 3).")
-    text = claims_text(TEXT, CLAIMS)
-    claims = CLAIMS
+    text = claims_text(TEXT, CLAIMS + HOCBF_CLAIMS)
+    claims = CLAIMS + HOCBF_CLAIMS
     PARAMS = (
         Param("gamma", 5.0, "CBF gain: larger lets the state approach the boundary faster",
               "1/s", min=0.01, max=200.0, label="γ"),
