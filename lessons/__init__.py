@@ -6,6 +6,7 @@ from .core.lesson import Lesson
 from .disk_2d import Disk2D
 from .energy_cbf import EnergyCBF
 from .human_replay import HumanReplay
+from .many_obstacles import ManyObstacles
 from .phase_plane import PhasePlane
 from .puma_wrist import PumaWrist
 from .robust_margins import RobustMargins
@@ -13,7 +14,7 @@ from .sampled_data import SampledData
 
 REGISTRY: dict[str, type[Lesson]] = {
     cls.id: cls for cls in (PhasePlane, Disk2D, PumaWrist, EnergyCBF, HumanReplay, SampledData,
-                            RobustMargins)
+                            ManyObstacles, RobustMargins)
 }
 
 

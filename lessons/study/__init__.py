@@ -14,6 +14,7 @@ from typing import Any
 
 from .arms import ENERGY_CBF, PUMA_WRIST
 from .model import Exercise, Guide, Notice, Outcome, PredictionError
+from .obstacles import MANY_OBSTACLES
 from .planar import DISK_2D, PHASE_PLANE
 from .replay import HUMAN_REPLAY
 from .robust import ROBUST_MARGINS
@@ -22,7 +23,7 @@ from .sampled import SAMPLED_DATA
 GUIDES: dict[str, Guide] = {"phase-plane": PHASE_PLANE, "disk-2d": DISK_2D,
                             "puma-wrist": PUMA_WRIST, "energy-cbf": ENERGY_CBF,
                             "human-replay": HUMAN_REPLAY, "sampled-data": SAMPLED_DATA,
-                            "robust-margins": ROBUST_MARGINS}
+                            "many-obstacles": MANY_OBSTACLES, "robust-margins": ROBUST_MARGINS}
 
 
 def check(lesson_id: str, exercise_id: str, prediction: Any) -> Outcome:
