@@ -11,6 +11,7 @@ lesson texts are rendered. Exit status 1 when any claim fails or holds without m
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import pprint
 import sys
@@ -59,13 +60,21 @@ def show(result: Result) -> str:
     return "\n".join(lines)
 
 
-def record(results: Sequence[Result], path: Path) -> None:
-    """Write the numbers the lesson texts are rendered from (merged with those recorded
-    for lessons not checked this time)."""
-    from lessons.claims.recorded import NUMBERS
+def recorded_in(path: Path) -> dict[str, dict[str, float]]:
+    """The numbers a recorded.py file holds now (read from disk, not the imported module:
+    another check may have written it since this process started)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return {}
+    return ast.literal_eval(text[text.index("= ", text.index("NUMBERS")) + 2:].strip())
 
-    numbers = {**NUMBERS, **{r.claim.id: {k: float(v) for k, v in r.numbers.items()}
-                             for r in results}}
+
+def record(results: Sequence[Result], path: Path) -> None:
+    """Write the numbers the lesson texts are rendered from: those of the claims checked
+    now over what the file holds, so claims not checked this time keep theirs."""
+    numbers = {**recorded_in(path), **{r.claim.id: {k: float(v) for k, v in r.numbers.items()}
+                                       for r in results}}
     body = pprint.pformat(dict(sorted(numbers.items())), width=96, sort_dicts=True)
     path.write_text('"""The numbers of the last full claims check, written by ``cbf-lab claims '
                     '--write``; do not\nedit by hand (the claims test compares them with a '

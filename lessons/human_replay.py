@@ -100,6 +100,9 @@ from noisy positions: a causal Savitzky-Golay fit differentiates them far better
 differences. And the robot executes commands late by $\tau$: the predictor evaluates the
 barrier where robot and obstacle will be when the command lands. {{claim:hr-fig14}}
 {{claim:hr-predictor-now}}
+{{claim:hr-fig14-lag}} Only the tracked corner is an obstacle to the filter: the person and
+the rest of the box are drawn for context, and the drawn box may pass through the arm while the
+corner stays clear.
 
 **Sampling, and the steps without an admissible input.** The filter runs every 4 ms. Written
 as above (`condition = continuous`), a row is a statement about one instant, and near
@@ -371,6 +374,20 @@ class HumanReplay(Lesson):
     def trail(self) -> np.ndarray:
         return self.history.points("ee_x", "ee_y", "ee_z")
 
+    def _lag_rms(self) -> tuple[float, float]:
+        """Fig. 14's comparison in mm rms: the actual end-effector path against the commanded
+        one at the same instant, and against the command τ earlier (what the delay predicts):
+        the gap between the two curves is the delay, not a tracking error."""
+        t, actual, cmd = self.history["t"], self._path("ee"), self._path("ee_cmd")
+        late = t >= t[0] + self.p["delay"]
+        if not late.any():
+            return math.nan, math.nan
+        shifted = np.column_stack([np.interp(t - self.p["delay"], t, cmd[:, i])
+                                   for i in range(3)])
+        now = np.sqrt(np.mean(np.sum((actual - cmd) ** 2, axis=1)))
+        then = np.sqrt(np.mean(np.sum((actual[late] - shifted[late]) ** 2, axis=1)))
+        return 1e3 * float(now), 1e3 * float(then)
+
     def _path(self, prefix: str) -> np.ndarray:
         return self.history.points(f"{prefix}_x", f"{prefix}_y", f"{prefix}_z")
 
@@ -387,7 +404,8 @@ class HumanReplay(Lesson):
             Points("control_points", BLUE, points=P, size=0.04, colors=colors),
             Sphere("box_corner", ORANGE, center=p_true.copy(), radius=0.03,
                    label="tracked box corner"),
-            carried_box("person", p_true, label="person carrying a 30 × 20 × 20 cm box"),
+            carried_box("person", p_true, label="person and 30 × 20 × 20 cm box (drawn "
+                        "only: the filter guards the tracked corner)"),
             Polyline("obstacle_path", LIGHT_BLUE, points=seen, width=1.5, dashed=True,
                      trail=True),
             Polyline("ee_nominal", BLACK, points=self._path("ee_ref"), width=1.5, trail=True),
@@ -437,6 +455,7 @@ class HumanReplay(Lesson):
             ref = self._path("ee_ref")
             out["tracking_rms"] = float(np.sqrt(np.mean(np.sum((self._path("ee") - ref) ** 2,
                                                                axis=1))))
+            out["cmd_vs_actual_rms_mm"], out["cmd_vs_actual_late_rms_mm"] = self._lag_rms()
             reason = h["reason"]
             out["infeasible_no_authority"] = float((reason == NO_AUTHORITY).sum())
             out["infeasible_conflict"] = float((reason == CONFLICT).sum())

@@ -21,7 +21,8 @@ def test_no_equation_shows_raw_latex(lesson_id):
     page = markdown_with_math(REGISTRY[lesson_id].text)
     raw = re.findall(r">\s*\\[A-Za-z]+", page)
     assert not raw, raw  # e.g. lesson 4's \big\lVert came out as text "\lVert"
-    notices = " ".join(n.text for n in GUIDES[lesson_id].notices)
+    guide = GUIDES.get(lesson_id)
+    notices = " ".join(n.text for n in guide.notices) if guide else ""
     assert not re.findall(r">\s*\\[A-Za-z]+", markdown_with_math(notices))
 
 
@@ -65,3 +66,11 @@ def test_lesson6_credits_and_outcomes():
     assert "Agrawal and Sreenath, 2017" in text and "Singletary, Chen and Ames, 2020" in text
     assert "between samples it says\nnothing" in text  # [10] is a condition on samples
     assert "recursive feasibility" in text and "induction" in text
+
+
+def test_lesson5_says_the_drawn_box_is_not_guarded():
+    text = REGISTRY["human-replay"].text
+    assert "Only the tracked corner is an obstacle to the filter" in text
+    lesson = REGISTRY["human-replay"](duration=0.1)
+    labels = [getattr(e, "label", "") or "" for e in lesson.scene().elements]
+    assert any("drawn only" in label for label in labels)

@@ -75,6 +75,19 @@ HUMAN_REPLAY = (
           lambda n, tol: (holds(tol, n["gp"], "closest [mm], predictor on"),
                           violated(tol, n["gn"], "closest [mm], predictor off")),
           "Fig. 14"),
+    Claim("hr-fig14-lag", HR,
+          "The lesson plots the end effector against time, where the actual position trails "
+          "the commanded one: at the same instant they differ by {now:.0f} mm rms at "
+          "$\\tau$ = 0.1 s, but against the command $\\tau$ earlier they agree to round-off "
+          "(below 10⁻⁶ mm). The robot executes exactly what it was commanded, late; drawn as "
+          "paths in space, as "
+          "the article's Figure 14 does, the two curves coincide.",
+          (HR_G3,),
+          lambda ms: {"now": ms[0]["cmd_vs_actual_rms_mm"],
+                      "late": ms[0]["cmd_vs_actual_late_rms_mm"]},
+          lambda n, tol: (above(n["now"], tol.value, "same-instant difference [mm rms]"),
+                          below(n["late"], 1e-6, "difference after the delay [mm rms]")),
+          "Fig. 14"),
     Claim("hr-predictor-now", HR,
           "Even at $\\tau = 0$ the predictor changes the run (closest {a:.1f} mm with it, "
           "{b:.1f} mm without, {d:.1f} mm apart, well beyond the 1 mm the lesson can "

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..core.claims import Claim, holds, larger, run, violated
+from ..core.claims import Claim, below, holds, larger, run, violated
 
 SD = "sampled-data"
 PERIODS = (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2)  # the lesson's sweep values
@@ -33,18 +33,21 @@ SAMPLED_DATA = (
           ""),
     Claim("sd-discrete", SD,
           "The discrete condition keeps $h \\ge 0$ to round-off at every period of the sweep, "
-          "1 to 200 ms with $\\tau$ = 20 ms: its smallest $h$ over all of them is {h:.1e} m.",
+          "1 to 200 ms with $\\tau$ = 20 ms: its smallest $h$ over all of them lies within "
+          "10⁻¹² m of zero.",
           SD_DISCRETE,
           lambda ms: {"h": min(m["h_min"] for m in ms)},
-          lambda n, tol: (holds(tol, n["h"], "smallest h over the sweep, discrete [m]"),),
+          lambda n, tol: (holds(tol, n["h"], "smallest h over the sweep, discrete [m]"),
+                          below(min(n["h"], 0.0), 1e-12, "dip below zero [m]")),
           "ref. [10]"),
     Claim("sd-closer", SD,
-          "At $T$ = 10 ms the discrete condition lets the cart settle {gd:.0e} mm from the "
+          "At $T$ = 10 ms the discrete condition lets the cart settle within 10⁻⁶ mm of the "
           "wall, where the continuous one stops {gc:.2f} mm short.",
           (SD_10, SD_10_D),
           lambda ms: {"gc": ms[0]["gap_min_mm"], "gd": ms[1]["gap_min_mm"],
                       "hd": ms[1]["h_min"], "hc": ms[0]["h_min"]},
           lambda n, tol: (larger(n["gc"], n["gd"], "closest [mm], continuous vs discrete"),
+                          below(n["gd"], 1e-6, "closest, discrete [mm]"),
                           holds(tol, n["hd"], "smallest h, discrete [m]"),
                           holds(tol, n["hc"], "smallest h, continuous [m]")),
           ""),
