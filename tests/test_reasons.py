@@ -43,3 +43,17 @@ def test_the_verdict_metric_reads_as_the_lessons_verdict():
     lesson.run()
     page = metrics_html(lesson.metrics())
     assert "within_tolerance" not in page and "violated" in page  # -1.36 mm at the defaults
+
+
+@pytest.mark.parametrize("condition", ["continuous", "discrete"])
+def test_live_qp_header_names_the_condition_its_rows_enforce(condition):
+    from app.ui.widgets.panels import _discrete
+
+    lesson = get_lesson("phase-plane")(condition=condition, duration=0.01)
+    lesson.run()
+    page = equation_html(lesson.live.rows, lesson.live.result, None,
+                         discrete=_discrete(lesson))
+    if condition == "discrete":
+        assert "held step" in page and "ref. [10]" in page and "L<sub>f</sub>h" not in page
+    else:
+        assert "L<sub>f</sub>h = ∂h/∂x·f(x)" in page and "held step" not in page

@@ -61,6 +61,12 @@ def lesson_markdown(lesson: Lesson, opened: int = 0) -> str:
             f"{markdown_with_math(lesson.text)}\n\n</div>\n")
 
 
+def _discrete(lesson: Lesson) -> bool:
+    """Whether the lesson's rows are discrete-time ones (ref. [10]), which the equation panel
+    heads with the difference quotient instead of ḣ."""
+    return bool(getattr(getattr(lesson, "condition", None), "discrete", False))
+
+
 class LessonPanels:
     """Everything lesson-specific: timeline, parameter controls, sweep, files, text, live QP,
     plots, legend."""
@@ -168,7 +174,8 @@ class LessonPanels:
         self._shell.show_status(self.tally)
         self.equations.content = equation_html(lesson.live.rows, lesson.live.result,
                                                self._metrics.get("filter_us_median"),
-                                               reason=lesson.live_reason())
+                                               reason=lesson.live_reason(),
+                                               discrete=_discrete(lesson))
         self.extra.content = extra_html(lesson.live.extra)
         self.legend.content = legend_html(legend)
 

@@ -33,6 +33,13 @@ _STATUS_LABEL = {SHORTCUT: "shortcut", SOLVED: "QP solved", INFEASIBLE: "infeasi
 CONDITION = latex_to_mathml(r"\dot h + \alpha(h) \ge 0")
 HDOT = latex_to_mathml(r"\dot h = L_f h + L_g h\,u")
 ALPHA = latex_to_mathml(r"-\alpha(h)")
+# A discrete row (ref. [10]) bounds the held step's difference quotient, not ḣ.
+CONDITION_DISCRETE = latex_to_mathml(r"\frac{h(x_{k+1}) - h(x_k)}{T} + \alpha(h) \ge 0")
+HDOT_DISCRETE = latex_to_mathml(r"\frac{\Delta h}{T} = c + a\,u")
+DEFINE = ("L<sub>f</sub>h = ∂h/∂x·f(x) is the part of ḣ no input changes, L<sub>g</sub>h = "
+          "∂h/∂x·g(x) how the input moves it (eq. 2)")
+DEFINE_DISCRETE = ("Δh/T = (h(x<sub>k+1</sub>) − h(x<sub>k</sub>))/T over the held step: c is "
+                   "the part no input changes, a the input's coefficient (ref. [10])")
 
 
 def num(x: float, digits: int = 4) -> str:
@@ -128,7 +135,8 @@ def critical_rows(rows: Sequence[Row], u: np.ndarray | None, limit: int) -> list
 
 
 def equation_html(rows: Sequence[Row], result: FilterResult | None,
-                  median_us: float | None, max_rows: int = 6, reason: str = "") -> str:
+                  median_us: float | None, max_rows: int = 6, reason: str = "",
+                  discrete: bool = False) -> str:
     """The live CBF condition ḣ + α(h) ≥ 0 for every barrier row, with the filter outcome
     and, for an infeasible step, the lesson's reason in words (``Lesson.live_reason``)."""
     if not rows:
@@ -143,10 +151,14 @@ def equation_html(rows: Sequence[Row], result: FilterResult | None,
     if len(shown) < len(rows):
         body += (f'<tr><td colspan="6" class="cbf-dim cbf-more">the {len(shown)} rows closest '
                  f'to their bound, of {len(rows)}</td></tr>')
-    head = (f'<tr><th>CBF</th><th>h</th><th>{HDOT}</th><th>{ALPHA}</th>'
-            f'<th title="ḣ + α(h): the row holds when this is ≥ 0">margin</th><th></th></tr>')
-    return (f'<div class="cbf-eq"><div class="cbf-eq-cond">each row enforces {CONDITION}'
-            f'</div><table>{head}{body}</table>{_result_html(result, median_us)}'
+    lhs, cond, define = ((HDOT_DISCRETE, CONDITION_DISCRETE, DEFINE_DISCRETE) if discrete
+                         else (HDOT, CONDITION, DEFINE))
+    head = (f'<tr><th>CBF</th><th>h</th><th>{lhs}</th><th>{ALPHA}</th>'
+            f'<th title="left side + α(h): the row holds when this is ≥ 0">margin</th>'
+            f'<th></th></tr>')
+    return (f'<div class="cbf-eq"><div class="cbf-eq-cond">each row enforces {cond}'
+            f'<div class="cbf-dim cbf-define">{define}</div></div>'
+            f'<table>{head}{body}</table>{_result_html(result, median_us)}'
             f'{_reason_html(reason)}</div>')
 
 
