@@ -7,32 +7,33 @@ import math
 import numpy as np
 
 from .claims import text as claims_text
+from .claims.obstacles import DISK_2D_APF
 from .claims.planar import DISK_2D as CLAIMS
 from .core.barriers import Distance, Row, SquaredDistance
+from .core.chatter import variation_per_s
 from .core.conditions import ALPHAS, Condition
+from .core.inset import Inset, clip_half_plane, clip_norm
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
+from .core.potential import RepulsiveDisk
 from .core.safety_filter import SafetyFilter
 from .core.scene import (
-    BLACK,
     BLUE,
     GREEN,
     GREY,
     ORANGE,
     RED,
     Arrow,
-    Label,
     Point,
     Polyline,
-    Region,
     Scene,
     Sphere,
     as3,
     comparison_trails,
-    lift,
 )
 from .core.systems import SingleIntegrator
 from .core.verdict import Tolerance
+from .disk_2d_apf import APF_PARAMS, APF_TEXT, PathTrack
 
 TEXT = r"""
 A point that we command by velocity, $\dot x = u$ with $x \in \mathbb{R}^2$, should reach a
@@ -86,8 +87,8 @@ class Disk2D(Lesson):
     title = "2 · 2D disk: obstacle avoidance"
     summary = ("A 2-D single integrator driven to a target by a P controller, filtered by the CBF "
                "of eq. (6) around a disk (eqs. 7-8, Figures 4-5); the QP drawn in control space.")
-    text = claims_text(TEXT, CLAIMS)
-    claims = CLAIMS
+    text = claims_text(TEXT + APF_TEXT, CLAIMS + DISK_2D_APF)
+    claims = CLAIMS + DISK_2D_APF
     PARAMS = (
         Param("gamma", 1.0, "CBF gain: smaller keeps a wider berth", "1/s", min=0.01,
               max=200.0, label="γ"),
@@ -105,6 +106,7 @@ class Disk2D(Lesson):
               kind="choice", choices=("squared", "distance")),
         Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS,
               label="α"),
+        *APF_PARAMS,
         Param("dt", 0.001, "control period; the point moves exactly dt·u per step (holding "
               "a velocity is exact for a single integrator)", "s", min=1e-4, max=0.05,
               resets=True),
@@ -132,6 +134,8 @@ class Disk2D(Lesson):
         self.system = SingleIntegrator(2)
         self.x = np.array(self.p["x0"], dtype=float)
         self.filter = SafetyFilter(2, 1, -self.p["u_max"], self.p["u_max"])
+        self.box_only = SafetyFilter(2, 0, -self.p["u_max"], self.p["u_max"])  # filter = apf
+        self.track = PathTrack(self.x)
         self.u_des = np.zeros(2)
         self.u = np.zeros(2)
         # Steps where the barrier row is active, and where the answer is not the plain
@@ -146,6 +150,8 @@ class Disk2D(Lesson):
         self.barrier = kind(center, p["radius"])
         self.condition = Condition.make("continuous", p["alpha"], p["gamma"], p["dt"])
         self.filter.set_box(-p["u_max"], p["u_max"])
+        self.box_only.set_box(-p["u_max"], p["u_max"])
+        self.potential = RepulsiveDisk(center, p["radius"], p["eta"], p["rho0"])
         self.target = np.array(p["target"], dtype=float)
 
     def row(self) -> Row:
@@ -154,11 +160,18 @@ class Disk2D(Lesson):
     def _step(self) -> None:
         self.u_des = self.p["k"] * (self.target - self.x)
         row = self.row()
-        res = self.filter.enforce(self.u_des, [row])
+        if self.p["filter"] == "apf":  # the push added, the box alone clips: no constraint
+            res = self.box_only.enforce(self.u_des + self.potential.force(self.x), [])
+        else:
+            res = self.filter.enforce(self.u_des, [row])
+            self._count_shape(row, res.u)
         self.live.rows, self.live.result = [row], res
         self.u = res.u
-        self._count_shape(row, res.u)
         dist = math.dist(self.x, self.barrier.center) - self.p["radius"]
+        p, track = self.p, self.track
+        track.step(self.x, res.u, np.clip(self.u_des, -p["u_max"], p["u_max"]), dist,
+                   np.clip(p["k"] * (self.target - track.nominal), -p["u_max"], p["u_max"]),
+                   p["dt"], p["u_max"])
         self.history.append((self.t, *self.x, *self.u_des, *res.u, row.h, dist, 1e3 * dist,
                              res.time_us), res.status)
         self.x = self.system.step(self.x, res.u, self.p["dt"])
@@ -179,17 +192,14 @@ class Disk2D(Lesson):
         return self.history.points("x", "y")
 
     # -- drawing --------------------------------------------------------------------------------
-    def _inset(self, u: np.ndarray) -> np.ndarray:
-        """Control space -> world coordinates of the inset (its box fills 70% of it)."""
-        scale = 0.7 * INSET_HALF / self.p["u_max"]
-        return as3(INSET_ORIGIN + scale * np.asarray(u, float))
+    @property
+    def inset(self) -> Inset:
+        return Inset(INSET_ORIGIN, INSET_HALF, self.p["u_max"])
 
     def half_plane_polygon(self) -> np.ndarray:
         """{u : a·u >= b} clipped to the inset's view square, in control coordinates."""
         row = self.row()
-        L = INSET_HALF / (0.7 * INSET_HALF / self.p["u_max"])
-        square = np.array([[-L, -L], [L, -L], [L, L], [-L, L]])
-        return clip_half_plane(square, row.lg_h, row.b)
+        return self.inset.accepted(np.atleast_2d(row.lg_h), np.array([row.b]))
 
     def scene(self, comparison: list[Comparison] | None = None) -> Scene:
         p = self.p
@@ -205,34 +215,18 @@ class Disk2D(Lesson):
             Polyline("trail", BLUE, points=self.trail(), width=3.0),
             Point("state", BLUE, position=as3(self.x), size=0.05),
             Arrow("u_des_arrow", ORANGE, start=as3(self.x),
-                  end=as3(self.x + arrow_scale * _clip_norm(self.u_des, 2 * p["u_max"]))),
+                  end=as3(self.x + arrow_scale * clip_norm(self.u_des, 2 * p["u_max"]))),
             Arrow("u_arrow", BLUE, start=as3(self.x), end=as3(self.x + arrow_scale * self.u)),
         ]
         els += comparison_trails(comparison)
-        els += self._inset_elements()
+        if p["filter"] == "apf":  # where the potential field starts to push
+            ring = p["radius"] + p["rho0"]
+            a = np.linspace(0.0, 2 * np.pi, 73)
+            els.append(Polyline("apf_influence", GREY, points=as3_ring(c, ring, a), width=1.0,
+                                dashed=True, label="ρ₀: the field's reach"))
+        els += self.inset.elements(self.half_plane_polygon(), self.u_des, self.u)
         return Scene(els, view="2d", center=(2.0, 1.25, 0.0), extent=5.5,
                      axis_labels=("x [m]", "y [m]"))
-
-    def _inset_elements(self) -> list:
-        um = self.p["u_max"]
-        box = np.array([[-um, -um], [um, -um], [um, um], [-um, um], [-um, -um]])
-        frame = INSET_HALF * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]])
-        half = self.half_plane_polygon()
-        inset = self._inset
-        u_des_view = _clip_box(self.u_des, INSET_HALF / (0.7 * INSET_HALF / um))
-        return [
-            Polyline("inset_frame", GREY, points=lift(frame + INSET_ORIGIN), width=1.0),
-            Region("inset_half_plane", GREEN, opacity=0.3,
-                   polygon=np.array([inset(u)[:2] for u in half]).reshape(-1, 2), z=-0.002),
-            Polyline("inset_box", BLACK, points=np.array([inset(u) for u in box]), width=2.0),
-            Polyline("inset_projection", GREY,
-                     points=np.array([inset(u_des_view), inset(self.u)]), width=1.5, dashed=True),
-            Point("inset_u_des", ORANGE, position=inset(u_des_view), size=0.05),
-            Point("inset_u", BLUE, position=inset(self.u), size=0.05),
-            Label("inset_title", BLACK,
-                  position=as3(INSET_ORIGIN + np.array([-INSET_HALF, INSET_HALF + 0.12])),
-                  text="control space: u_des → u*"),
-        ]
 
     def metrics(self) -> dict[str, float]:
         out = {**super().metrics(), **self.minima(h_min="h", dist_min="dist",
@@ -241,30 +235,17 @@ class Disk2D(Lesson):
             out["final_error"] = float(np.linalg.norm(self.x - self.target))
             out["row_active_steps"] = float(self.n_row_active)
             out["box_shaped_steps"] = float(self.n_box_shaped)
+            out.update(self.track.metrics())
+            h = self.history
+            out["u_variation_per_s"] = variation_per_s(h["t"], np.column_stack([h["u_x"],
+                                                                                 h["u_y"]]))
         return self.judged(out)
 
 
-def clip_half_plane(poly: np.ndarray, a: np.ndarray, b: float) -> np.ndarray:
-    """Sutherland-Hodgman against one half-plane a·u >= b (poly convex, counter-clockwise)."""
-    out = []
-    n = len(poly)
-    for i in range(n):
-        cur, nxt = poly[i], poly[(i + 1) % n]
-        fc, fn = a @ cur - b, a @ nxt - b
-        if fc >= 0:
-            out.append(cur)
-        if (fc >= 0) != (fn >= 0):
-            s = fc / (fc - fn)
-            out.append(cur + s * (nxt - cur))
-    return np.array(out).reshape(-1, 2)
+def as3_ring(center: np.ndarray, radius: float, angles: np.ndarray) -> np.ndarray:
+    """Points of a circle in the plane z = 0."""
+    return np.column_stack([center[0] + radius * np.cos(angles),
+                            center[1] + radius * np.sin(angles), np.zeros(len(angles))])
 
 
-def _clip_norm(u: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(u))
-    return u if n <= limit else u * (limit / n)
-
-
-def _clip_box(u: np.ndarray, limit: float) -> np.ndarray:
-    """Scale u toward the origin until it lies in the square view; keeps its direction."""
-    m = float(np.max(np.abs(u)))
-    return u if m <= limit else u * (limit / m)
+__all__ = ["Disk2D", "clip_half_plane"]

@@ -87,3 +87,55 @@ MANY_OBSTACLES = (
                           violated(tol, n["g4"], "closest surface distance, γ = 4 [mm]")),
           ""),
 )
+
+# -- lesson 2's potential field -------------------------------------------------------------------
+D2 = "disk-2d"
+D2_CBF, D2_APF = run(D2), run(D2, filter="apf")
+BEHIND = {"obstacle": (1.25, 1.25), "target": (2.5, 2.5)}  # start, centre, target on a diagonal
+D2_B_CBF, D2_B_APF = run(D2, **BEHIND), run(D2, **BEHIND, filter="apf")
+D2_B_CBF20, D2_B_APF20 = run(D2, **BEHIND, dt=0.02), run(D2, **BEHIND, filter="apf", dt=0.02)
+
+DISK_2D_APF = (
+    Claim("d2-apf-onset", D2,
+          "In the default scene the CBF ($\\gamma = 1$) first changes the box-clipped "
+          "$u_{{des}}$ {cbf:.2f} m from the surface; the potential field ($\\eta = 0.01$ "
+          "m⁴/s, $\\rho_0 = 0.5$ m) only {apf:.2f} m from it, once its push outgrows the "
+          "box, and it passes {dapf:.0f} mm from the disk against the CBF's {dcbf:.0f} mm.",
+          (D2_CBF, D2_APF),
+          lambda ms: {"cbf": ms[0]["acts_from"], "apf": ms[1]["acts_from"],
+                      "dcbf": ms[0]["dist_min_mm"], "dapf": ms[1]["dist_min_mm"]},
+          lambda n, tol: (larger(n["cbf"], n["apf"], "clearance where each first acts [m]"),
+                          holds(tol, n["dapf"], "closest distance, potential field [mm]")),
+          "ref. [13]"),
+    Claim("d2-apf-path", D2,
+          "Its path is {la:.2f} m long (the CBF's {lc:.2f} m) and strays at most {da:.2f} m "
+          "from the unobstructed run at the same instant, the CBF's {dc:.2f} m.",
+          (D2_CBF, D2_APF),
+          lambda ms: {"lc": ms[0]["path_length"], "la": ms[1]["path_length"],
+                      "dc": ms[0]["deviation_max"], "da": ms[1]["deviation_max"]},
+          lambda n, tol: (larger(n["dc"], n["da"], "largest deviation [m], CBF vs field"),),
+          ""),
+    Claim("d2-apf-minimum", D2,
+          "With start, centre and target on one diagonal, both stop short: the CBF "
+          "{cbf:.1f} mm from the surface, still creeping towards it, the potential field at "
+          "rest {apf:.0f} mm from it, {err:.2f} m from the target.",
+          (D2_B_CBF, D2_B_APF),
+          lambda ms: {"cbf": ms[0]["dist_min_mm"], "apf": ms[1]["dist_min_mm"],
+                      "err": ms[1]["final_error"], "errc": ms[0]["final_error"],
+                      "tv": ms[1]["u_variation_per_s"]},
+          lambda n, tol: (above(n["err"], REACH, "field: distance to the target [m]"),
+                          above(n["errc"], REACH, "CBF: distance to the target [m]"),
+                          larger(n["apf"], n["cbf"], "where each stops [mm], field vs CBF")),
+          "Khatib 1986"),
+    Claim("d2-apf-chatter", D2,
+          "Held for 20 ms instead of 1 ms, the potential field no longer settles there: its "
+          "input jumps by {tv:.0f} m/s per second over the last second and the path grows to "
+          "{length:.1f} m, while the CBF at the same period changes by {tvc:.1g} m/s per "
+          "second.",
+          (D2_B_CBF20, D2_B_APF20),
+          lambda ms: {"tv": ms[1]["u_variation_per_s"], "length": ms[1]["path_length"],
+                      "tvc": ms[0]["u_variation_per_s"]},
+          lambda n, tol: (above(n["tv"], 10.0, "field's input variation [m/s per s]"),
+                          below(n["tvc"], 1.0, "CBF's input variation [m/s per s]")),
+          ""),
+)
