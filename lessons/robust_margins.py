@@ -74,6 +74,9 @@ class RobustMargins(Lesson):
         Param("delay_assumed", 0.0, "the delay the predictor assumes: it predicts the state "
               "when a command lands, with the nominal model", "s", min=0.0, max=0.1,
               step=0.001),
+        Param("predict_push", False, "the predictor adds the worst push d_max toward the "
+              "wall over the delay (else it uses the nominal model, no disturbance)",
+              kind="bool"),
         Param("gamma", 10.0, "CBF gain γ (α = γh)", "1/s", min=0.1, max=200.0, label="γ"),
         Param("p_max", 1.0, "wall position p_M (disk: the obstacle's near side)", "m",
               min=0.2, max=5.0, label="p_M"),
@@ -153,6 +156,7 @@ class RobustMargins(Lesson):
         self.condition = Condition.make("continuous", "linear", p["gamma"], p["dt"])
         self.margin = RobustMargin(p["margin"], p["d_max"], p["epsilon"])
         e = (1.0,) if self.cart else (1.0, 0.0)
+        self._toward = np.array(e)  # the direction of the wall (the disk) in input space
         self.disturbance = Disturbance(p["disturbance_kind"], p["disturbance"] * p["d_max"], e,
                                        p["frequency"], p["seed"])
         self.d = self.disturbance.samples(self._t)
@@ -176,10 +180,12 @@ class RobustMargins(Lesson):
 
     def predicted(self) -> np.ndarray:
         """The state when a command sent now lands, as the filter believes: from the measured
-        state, with the nominal model (gain 1, no disturbance) and the assumed delay."""
+        state, with the nominal model (gain 1, no disturbance, or the worst push toward the
+        wall with ``predict_push``) and the assumed delay."""
         x = self.measured()
+        push = self.p["d_max"] * self._toward if self.p["predict_push"] else 0.0
         for j in range(self.k, self.k + self.n_assumed):
-            x = self.system.step(x, self.applied(j, self.n_assumed), self.p["dt"])
+            x = self.system.step(x, self.applied(j, self.n_assumed) + push, self.p["dt"])
         return x
 
     def u_desired(self, x: np.ndarray) -> np.ndarray:

@@ -21,9 +21,15 @@ $u_M$ kept in reserve), so that some admissible input meets the shifted row even
 what it promises: {{claim:rm-beyond}} The same goes for what the model gets wrong in other
 ways. An actuator gain $k \ne 1$ acts like a disturbance $(k - 1)u$ that the bound may not
 include, and a noisy position reading moves $h$ itself, which no input margin sees:
-{{claim:rm-mismatch}} (A delay, with or without the predictor of lesson 6 guessing it, is a
-further knob: the predictor uses the nominal model, so it misjudges the disturbance over the
-delay too.)
+{{claim:rm-mismatch}}
+
+**A delay, and what the predictor assumes.** As in lesson 6, a command acts $\tau$ after its
+sample, and the filter reasons about the state when it lands, predicted from the commands
+already sent (`delay_assumed`; it may be wrong). Predicting with the nominal model is not enough
+here: a cart resting against the wall is held there by braking against the push, and a
+prediction without the push sees it drift away, so the filter relaxes. Adding the worst push
+$d_{max}$ toward the wall to the prediction (`predict_push`) closes the gap, at its own price.
+{{claim:rm-delay}}
 
 **The input-to-state-safe form.** Kolathaya and Ames (2019) replace the bound by a weight:
 

@@ -103,3 +103,14 @@ def test_refused_settings():
     L = RobustMargins(delay=0.02, delay_assumed=0.02, duration=0.3)
     L.run()  # a delay the predictor knows runs; its predicted state is where it lands
     assert len(L.history) == 300
+
+
+def test_a_known_delay_needs_the_push_in_its_prediction():
+    """The disk, pushed head on at the bound, commands landing 20 ms late: predicted with the
+    nominal model it rests d·τ inside the disk (the prediction misses the push over
+    the delay); with the worst push in the prediction it rests on the edge, h = 0."""
+    late = dict(robot="disk", delay=0.02, delay_assumed=0.02, duration=2.0)
+    assert _metrics(**late)["gap_end_mm"] == pytest.approx(-1e3 * 1.0 * 0.02, abs=1e-3)
+    assert _metrics(predict_push=True, **late)["gap_end_mm"] == pytest.approx(0.0, abs=1e-3)
+    assert _metrics(predict_push=True, delay=0.02, delay_assumed=0.02, duration=2.5)[
+        "h_min"] >= 0.0

@@ -18,6 +18,10 @@ RM_ISSF = tuple(run(RM, margin="issf", d_max=d) for d in (0.5, 2.0))
 RM_WC05 = run(RM, d_max=0.5)
 RM_DISK = tuple(run(RM, robot="disk", disturbance=0.0, d_max=d) for d in (1.0, 2.0))
 RM_DISK_NOMINAL = run(RM, robot="disk", margin="none")
+LATE = {"delay": 0.02, "delay_assumed": 0.02}
+RM_LATE = run(RM, **LATE)
+RM_LATE_PUSH = tuple(run(RM, predict_push=True, **LATE, **kw) for kw in (
+    {}, {"disturbance_kind": "sinusoid"}, {"disturbance_kind": "random"}, {"disturbance": 0.0}))
 
 ROBUST_MARGINS = (
     Claim("rm-leak", RM,
@@ -80,4 +84,19 @@ ROBUST_MARGINS = (
                           between(n["g2"], 100.0, 400.0, "distance kept, d_max = 2 [mm]"),
                           violated(tol, n["hn"], "smallest h, disk, no margin [m]")),
           ""),
+    Claim("rm-delay", RM,
+          "With a 20 ms delay that the predictor knows exactly, the cart still goes "
+          "{over:.0f} mm past the wall; predicting the worst push instead keeps it clear under "
+          "the constant, sinusoidal and random disturbances (at least {g:.3f} mm), and costs "
+          "{g0:.1f} mm of room when nothing pushes at all.",
+          (RM_LATE, *RM_LATE_PUSH),
+          lambda ms: {"over": -ms[0]["gap_min_mm"], "h": ms[0]["h_min"],
+                      "g": min(m["gap_min_mm"] for m in ms[1:4]),
+                      "hp": min(m["h_min"] for m in ms[1:4]), "g0": ms[4]["gap_min_mm"],
+                      "h0": ms[4]["h_min"]},
+          lambda n, tol: (violated(tol, n["h"], "smallest h, nominal predictor [m]"),
+                          holds(tol, n["hp"], "smallest h, worst-push predictor [m]"),
+                          holds(tol, n["h0"], "smallest h, worst-push predictor, no push [m]"),
+                          larger(n["g0"], n["g"], "room kept [mm], no push vs pushed")),
+          "ref. [11]"),
 )
