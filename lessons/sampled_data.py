@@ -165,6 +165,25 @@ class SampledData(Lesson):
         self.condition = Condition.make(p["condition"], "linear", p["gamma"],
                                         p["control_period"])
         self.filter.set_box(p["u_min"], p["u_max"])
+        self._v_nominal = self._nominal_peak()
+
+    def _nominal_peak(self) -> float:
+        """The largest speed of the unfiltered PD run (input clipped to its bounds) up to the
+        wall, known before the run: the filter takes speed away (its held commands may add a
+        little, hence the room in ``_v_extent``), so a view framed for it at the start holds
+        the whole run and need not grow (a view that grew with the run cut off
+        the wall label in a camera framed at its start)."""
+        p = self.p
+        x, v_peak = np.array([p["p0"], p["v0"]], float), abs(p["v0"])
+        dt = max(p["dt"], p["duration"] / 2000.0)  # the peak to a few per cent
+        for _ in range(math.ceil(p["duration"] / dt)):
+            u = min(max(p["kp"] * (p["target"] - x[0]) - p["kd"] * x[1], p["u_min"]),
+                    p["u_max"])
+            x = self.system.step(x, (u,), dt)
+            if x[0] >= p["p_max"]:  # the filtered run stops before the wall: so does this
+                break
+            v_peak = max(v_peak, abs(float(x[1])))
+        return v_peak
 
     # -- the digital controller -------------------------------------------------------------------
     def predicted(self) -> np.ndarray:
@@ -243,7 +262,7 @@ class SampledData(Lesson):
     def _v_extent(self) -> float:
         h = self.history
         seen = float(np.abs(h["v"]).max()) if len(h) else 0.0
-        return max(1.2 * seen, abs(self.p["v0"]) + 0.2, 0.6)
+        return max(1.2 * seen, 1.5 * self._v_nominal, abs(self.p["v0"]) + 0.2, 0.6)
 
     def scene(self, comparison: list[Comparison] | None = None) -> sc.Scene:
         p = self.p

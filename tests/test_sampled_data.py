@@ -122,3 +122,19 @@ def test_periods_must_be_whole_steps_and_bad_values_lose_nothing():
     L.set(control_period=0.01)  # live: the next samples come every 10 ms
     L.run()
     assert L.history["sample"][100:].sum() == pytest.approx((len(L.history) - 100) / 10, abs=1)
+
+
+@pytest.mark.parametrize("values", [{}, {"control_period": 0.2}, {"delay": 0.1},
+                                    {"condition": "discrete"}, {"target": 5.0}])
+def test_the_view_framed_at_the_start_holds_the_whole_run(values):
+    """A camera framed before the run (as a tab frames it) must show the wall label and the
+    trail at the end: the scene's extent is known at t = 0 and does not grow."""
+    lesson = SampledData(**values)
+    start = lesson.scene()
+    lesson.run()
+    end = lesson.scene()
+    assert end.extent == pytest.approx(start.extent)
+    label = next(e for e in end.elements if e.name == "wall_label")
+    half = 0.5 * start.extent
+    assert abs(label.position[1] - start.center[1]) < half
+    assert np.abs(lesson.history["v"]).max() < half
