@@ -104,8 +104,9 @@ the nonlinear torques and the factor of $D$) and a cone instead of a half-plane.
 ghosts run the other two on the same scene, tinted by mode (grey: no filter, red: kinematic,
 green: energy). Raise $\gamma$ until the red
 ghost hits the obstacle while the green one stays clear, or let the sweep find where each
-filter breaks; then switch the condition to *discrete*. The equation panel evaluates each term
-of the energy condition live.
+filter breaks; then switch the condition to *discrete*. The chart "h for several γ" runs the
+solid robot's mode: set the mode to *kinematic* to see Figure 8, *energy* for Figure 9. The
+equation panel evaluates each term of the energy condition live.
 """
 
 

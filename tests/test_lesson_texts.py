@@ -74,3 +74,9 @@ def test_lesson5_says_the_drawn_box_is_not_guarded():
     lesson = REGISTRY["human-replay"](duration=0.1)
     labels = [getattr(e, "label", "") or "" for e in lesson.scene().elements]
     assert any("drawn only" in label for label in labels)
+
+
+def test_lesson4_says_which_mode_the_comparison_chart_shows():
+    text = REGISTRY["energy-cbf"].text
+    assert "set the mode to *kinematic* to see Figure 8" in text
+    assert REGISTRY["energy-cbf"].compare_signal == "h"
