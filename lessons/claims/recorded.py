@@ -1,7 +1,21 @@
 """The numbers of the last full claims check, written by ``cbf-lab claims --write``; do not
 edit by hand (the claims test compares them with a fresh check)."""
 
-NUMBERS: dict[str, dict[str, float]] = {'d2-fig4': {'d05': 666.8366807534338,
+NUMBERS: dict[str, dict[str, float]] = {'d2-apf-chatter': {'length': 11.253049556960237, 'tv': 200.0, 'tvc': 0.0039338347986328515},
+ 'd2-apf-minimum': {'apf': 112.45307117641478,
+                    'cbf': 1.6885406569907002,
+                    'err': 2.1802200241427836,
+                    'errc': 2.0694538098080555,
+                    'tv': 0.0},
+ 'd2-apf-onset': {'apf': 0.1313351365237933,
+                  'cbf': 1.114213562373095,
+                  'dapf': 112.91213294608626,
+                  'dcbf': 430.94715480091065},
+ 'd2-apf-path': {'da': 0.6131437131954554,
+                 'dc': 1.033715340503415,
+                 'la': 3.4350252060229787,
+                 'lc': 3.5135061202282905},
+ 'd2-fig4': {'d05': 666.8366807534338,
              'd1': 430.94715480091065,
              'd20': 0.11610656521288121,
              'd5': 18.53786549752717},
