@@ -113,7 +113,10 @@ VARIANTS = {"energy-cbf": [["ghosts=false"], ["ghosts=false", "mode=kinematic"],
                            ["ghosts=false", "condition=discrete", "gamma=1000"]],
             "phase-plane": [["condition=discrete"]],
             "sampled-data": [["condition=discrete"]],
-            "human-replay": [["condition=continuous"]]}
+            "human-replay": [["condition=continuous"]],
+            "many-obstacles": [["count=5"], ["count=5", "system=double"],
+                               ["count=5", "system=double", "gamma=4"], ["count=5", "dt=0.001"]],
+            "disk-2d": [["filter=apf"]]}
 
 
 def main() -> None:

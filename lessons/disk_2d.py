@@ -235,10 +235,11 @@ class Disk2D(Lesson):
             out["final_error"] = float(np.linalg.norm(self.x - self.target))
             out["row_active_steps"] = float(self.n_row_active)
             out["box_shaped_steps"] = float(self.n_box_shaped)
-            out.update(self.track.metrics())
             h = self.history
+            out.update(self.track.metrics())
             out["u_variation_per_s"] = variation_per_s(h["t"], np.column_stack([h["u_x"],
                                                                                  h["u_y"]]))
+            out = {k: v for k, v in out.items() if not math.isnan(v)}  # none in a file
         return self.judged(out)
 
 

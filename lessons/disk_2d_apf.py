@@ -77,5 +77,8 @@ class PathTrack:
         self.nominal = self.nominal + dt * nominal_u
 
     def metrics(self) -> dict[str, float]:
-        return {"path_length": self.length, "deviation_max": self.deviation,
-                "acts_from": self.acts_from}
+        """``acts_from`` only once the filter has acted."""
+        out = {"path_length": self.length, "deviation_max": self.deviation}
+        if not math.isnan(self.acts_from):
+            out["acts_from"] = self.acts_from
+        return out

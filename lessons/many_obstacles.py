@@ -163,11 +163,12 @@ class ManyObstacles(Lesson):
             self.filter = SafetyFilter(2, n, -p["u_max"], p["u_max"])
         self.filter.set_box(-p["u_max"], p["u_max"])
         self.disks = [SquaredDistance(np.array(p[f"obstacle_{i + 1}"], float),
-                                      float(p["radii"][i])) for i in range(n)]
+                                      float(p["radii"][i]), name=f"h{i + 1}") for i in range(n)]
         self.centers = np.array([d.center for d in self.disks])
         self.radii = np.array([d.radius for d in self.disks])
         self._disk_list = [(tuple(d.center.tolist()), d.radius) for d in self.disks]
-        self.barriers = ([SecondOrder(d, p["gamma"]) for d in self.disks] if self.double
+        self.barriers = ([SecondOrder(d, p["gamma"], name=f"ψ{i}")
+                          for i, d in enumerate(self.disks, start=1)] if self.double
                          else self.disks)
         self.condition = Condition.make("continuous", "linear", p["gamma"], p["dt"])
         self.target = np.array(p["target"], float)
@@ -222,13 +223,16 @@ class ManyObstacles(Lesson):
         """Where the CBF-QP holds a robot whose start, the centre c of the first disk on its
         straight way and the target lie on one line: c + R (x₀ − c)/‖x₀ − c‖, the point of
         that disk's boundary facing the start. There u_des and the row's normal are opposite,
-        so u* = 0 exactly where h = 0 (Reis et al.). None when the straight way is clear."""
+        so u* = 0 exactly where h = 0 (Reis et al.). None when the straight way is clear or
+        that centre lies more than 1 mm off the line (the closed form is for the line)."""
         x0, tgt = np.array(self.p["x0"], float), self.target
         hit = first_disk_hit(x0, tgt, self.centers, self.radii)
         if hit is None:
             return None
         c, R = self.centers[hit], self.radii[hit]
-        d = x0 - c
+        d, way = x0 - c, tgt - x0
+        if abs(d[0] * way[1] - d[1] * way[0]) > 1e-3 * float(np.linalg.norm(way)):
+            return None
         return c + R * d / max(float(np.linalg.norm(d)), 1e-12)
 
     def stuck_map(self) -> StuckMap:
@@ -242,8 +246,8 @@ class ManyObstacles(Lesson):
         if len(self.history):
             out.update(final_state(self.history, self.target))
             point = self.boundary_equilibrium()
-            out["equilibrium_offset_mm"] = (math.nan if point is None else
-                                            1e3 * math.dist(self.position, point))
+            if point is not None:  # only where the closed form applies (no NaN in files)
+                out["equilibrium_offset_mm"] = 1e3 * math.dist(self.position, point)
             h = self.history
             out["active_max"] = float(h["active"].max())
             out["active_final"] = float(h["active"][-1])

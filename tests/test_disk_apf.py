@@ -67,7 +67,7 @@ def test_path_measures_of_the_unobstructed_run_are_its_own():
         L = Disk2D(filter=f, obstacle=(-3.0, 4.0), duration=4.0)
         L.run()
         m = L.metrics()
-        assert m["deviation_max"] < 1e-12 and math.isnan(m["acts_from"])
+        assert m["deviation_max"] < 1e-12 and "acts_from" not in m
         lengths.append(m["path_length"])
     # the box clips u_des to the diagonal first: longer than the straight line, the same
     assert lengths[0] == pytest.approx(lengths[1], rel=1e-12)

@@ -24,7 +24,7 @@ import numpy as np
 class RepulsiveDisk:
     center: np.ndarray
     radius: float
-    eta: float  # gain η [m³/s]: F has units of velocity
+    eta: float  # gain η [m⁴/s]: F has units of velocity
     rho0: float  # influence distance ρ₀ [m]
 
     def surface_distance(self, x: np.ndarray) -> float:
