@@ -17,7 +17,12 @@ from .core.barriers import (
 from .core.chatter import variation_per_s
 from .core.conditions import ALPHAS, CONDITIONS, Condition
 from .core.diagnosis import infeasible_reason
-from .core.hocbf import LowerPositionHOCBF, UpperPositionHOCBF
+from .core.hocbf import (
+    LowerPositionHOCBF,
+    UpperPositionHOCBF,
+    infeasible_polygons,
+    safe_polygon,
+)
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param
 from .core.safety_filter import BAD, SafetyFilter
@@ -256,8 +261,17 @@ class PhasePlane(Lesson):
                         [p["p_max"], p["v_max"]], [p["p_min"], p["v_max"]],
                         [p["p_min"], p["v_min"]]])
         p_D, p_d = self.braking_points()
+        hocbf = p["barrier"] == "hocbf"
+        bounds = (p["p_min"], p["p_max"], p["v_min"], p["v_max"])
+        safe = safe_polygon(*bounds, p["alpha1"]) if hocbf else self.safe_set_polygon()
+        lost = (infeasible_polygons(*bounds, p["u_min"], p["u_max"], p["alpha1"], p["alpha2"])
+                if hocbf else [])
+        lost += [np.zeros((0, 2))] * (2 - len(lost))
         els = [
-            Region("safe_set", GREEN, opacity=0.35, polygon=self.safe_set_polygon(), z=-0.002),
+            Region("safe_set", GREEN, opacity=0.35, polygon=safe, z=-0.002),
+            *(Region(f"hocbf_infeasible_{i}", RED, opacity=0.3, polygon=poly, z=-0.001,
+                     label="HOCBF row infeasible" if i == 0 else "")
+              for i, poly in enumerate(lost)),
             Polyline("bounds", BLACK, points=lift(box), width=1.5, dashed=True),
             Label("p_D", BLACK, position=np.array([p_D, p["v_max"] + 0.08, 0]), text="p_D"),
             Label("p_d", BLACK, position=np.array([p_d, p["v_min"] - 0.08, 0]), text="p_d"),

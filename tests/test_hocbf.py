@@ -78,3 +78,27 @@ def test_hocbf_lets_in_a_state_it_cannot_save_and_the_braking_barrier_says_so():
     assert m["infeasible_steps"] > 0 and m["p_min_reached"] < -1.0 - 0.1
     braking = PhasePlane(**{**kw, "barrier": "braking"})
     assert braking.barriers[1].value(np.array([0.0, -3.5])) < 0.0
+
+
+def test_the_drawn_infeasible_region_is_the_formula_inside_the_hocbf_set():
+    """The phase plane draws, for barrier = hocbf, where the bounded row admits no input; every
+    vertex-weighted interior point of those polygons satisfies the closed form, and the lost
+    start of the claim lies in the lower one. With the default bounds there is none: |v| <= 1
+    keeps the cart below the speeds that need more than u_m."""
+    kw = dict(barrier="hocbf", alpha1=5.0, alpha2=5.0, v_min=-4.0, v_max=4.0, duration=0.01)
+    polys = [e.polygon for e in PhasePlane(**kw).scene().elements
+             if e.name.startswith("hocbf_infeasible") and len(e.polygon)]
+    assert len(polys) == 2
+    rng = np.random.default_rng(0)
+    for poly in polys:
+        for w in rng.dirichlet(np.ones(len(poly)), 50):
+            p, v = w @ poly
+            assert infeasible_upper(p, v, P_MAX, U_MIN, 5.0, 5.0) or infeasible_upper(
+                -p, -v, P_MAX, -U_MAX, 5.0, 5.0)  # the lower wall is the mirror image
+    lower = polys[1]
+    start = np.array([0.0, -3.5])
+    inside = [(b - a)[0] * (start - a)[1] - (b - a)[1] * (start - a)[0] >= 0
+              for a, b in zip(lower, np.roll(lower, -1, axis=0), strict=True)]
+    assert all(inside) or not any(inside)
+    default = PhasePlane(barrier="hocbf", duration=0.01).scene().by_name()
+    assert not len(default["hocbf_infeasible_0"].polygon)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .barriers import Barrier
+from .inset import clip_half_plane
 
 
 @dataclass(frozen=True)
@@ -73,5 +74,27 @@ def first_infeasible_distance(u_min: float, alpha1: float) -> float:
     return -u_min / alpha1**2
 
 
+def safe_polygon(p_min: float, p_max: float, v_min: float, v_max: float,
+                 alpha1: float) -> np.ndarray:
+    """The set where both walls' ψ₁ >= 0, inside the velocity bounds, as a polygon in (p, v)."""
+    box = np.array([[p_min, v_min], [p_max, v_min], [p_max, v_max], [p_min, v_max]], float)
+    upper = clip_half_plane(box, np.array([-alpha1, -1.0]), -alpha1 * p_max)
+    return clip_half_plane(upper, np.array([alpha1, 1.0]), alpha1 * p_min)
+
+
+def infeasible_polygons(p_min: float, p_max: float, v_min: float, v_max: float,
+                        u_min: float, u_max: float, alpha1: float, alpha2: float
+                        ) -> list[np.ndarray]:
+    """The states inside both ψ₁ >= 0 where a wall's bounded HOCBF row admits no input
+    (``infeasible_upper`` and its mirror image), as convex polygons in (p, v)."""
+    safe = safe_polygon(p_min, p_max, v_min, v_max, alpha1)
+    s = alpha1 + alpha2
+    k = alpha1 * alpha2
+    # upper: s·v + k·p > -u_min + k·p_M ; lower (mirror): -s·v - k·p > u_max - k·p_min
+    upper = clip_half_plane(safe, np.array([k, s]), -u_min + k * p_max)
+    lower = clip_half_plane(safe, np.array([-k, -s]), u_max - k * p_min)
+    return [poly for poly in (upper, lower) if len(poly) >= 3]
+
+
 __all__ = ["LowerPositionHOCBF", "UpperPositionHOCBF", "first_infeasible_distance",
-           "infeasible_upper"]
+           "infeasible_polygons", "infeasible_upper", "safe_polygon"]
