@@ -80,9 +80,20 @@ def register(text: str, source: str = "upload") -> str:
 
     ``source`` (the user's file name) labels error messages: they quote the user's own file,
     line and column, nothing of the server's."""
+    return _register(text, source)[0]
+
+
+def register_info(text: str, source: str = "upload") -> RecordingInfo:
+    """``register``, and what was stored, from the one parse (a server runs this in a worker:
+    describing the upload afterwards would parse it again where it answers requests)."""
+    ref, rec = _register(text, source)
+    return RecordingInfo(ref, "uploaded by a user", rec.duration, len(rec), rec.rate_hz)
+
+
+def _register(text: str, source: str) -> tuple[str, Recording]:
     if len(text.encode()) > MAX_UPLOAD_BYTES:
         raise RecordingError(f"{source}: larger than {MAX_UPLOAD_BYTES / 2**20:g} MiB")
-    parse_recording(text, source=source)  # raises RecordingError with file, line and fix
+    rec = parse_recording(text, source=source)  # raises RecordingError with file, line, fix
     ref = "upload-" + hashlib.sha256(text.encode()).hexdigest()[:32]
     path = _store() / f"{ref}.csv"
     if not path.exists():
@@ -91,7 +102,7 @@ def register(text: str, source: str = "upload") -> str:
         os.replace(tmp, path)  # atomic: a concurrent reader sees all of it or nothing
     path.touch()
     _expire()
-    return ref
+    return ref, rec
 
 
 def _expire(now: float | None = None) -> None:

@@ -27,15 +27,15 @@ T = TypeVar("T")
 class Slots:
     """A non-blocking counting semaphore that can say how many slots are taken."""
 
-    def __init__(self, n: int) -> None:
-        self.n, self.active = n, 0
+    def __init__(self, n: int, what: str = "run slots") -> None:
+        self.n, self.active, self.what = n, 0, what
         self._lock = threading.Lock()
 
     @contextmanager
     def take(self) -> Iterator[None]:
         with self._lock:
             if self.active >= self.n:
-                raise ApiError(503, f"all {self.n} run slots are busy; retry in "
+                raise ApiError(503, f"all {self.n} {self.what} are busy; retry in "
                                f"{RETRY_AFTER_S} s", headers={"Retry-After": str(RETRY_AFTER_S)})
             self.active += 1
         try:

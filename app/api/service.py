@@ -61,6 +61,9 @@ class Service:
     limits: Limits
     slots: Slots
     runner: jobs.JobRunner = field(default_factory=jobs.runner)
+    # uploads parsed at once: their own few, so a stream of uploads neither holds the run
+    # slots nor more than the fair queue's share of the workers
+    uploads: Slots = field(default_factory=lambda: Slots(2, "upload slots"))
     _spool: str | None = field(default=None, init=False, repr=False)
     _cleanup: weakref.finalize | None = field(default=None, init=False, repr=False)
 
@@ -123,11 +126,13 @@ class Service:
         ref = await self.register(text, "recording_csv")
         return {**values, name: ref}
 
-    async def register(self, text: str, source: str) -> str:
-        """Store a recording; parsing a few MB of CSV runs in a worker, not on the loop."""
+    async def register(self, text: str, source: str, store: Any = recordings.register) -> Any:
+        """Store a recording (``store``: ``recordings.register`` or ``register_info``);
+        parsing a few MB of CSV runs in a worker, not on the loop, in the fair queue's share
+        (``app.fair``), so uploads leave a worker to the runs."""
+        job = fair.queue_of(self.runner).submit(object(), store, text, source)
         try:
-            return await asyncio.wrap_future(self.runner.submit(recordings.register, text,
-                                                                source))
+            return await asyncio.wrap_future(job)
         except RecordingError as err:
             raise ApiError(422, str(err), parameter="recording") from None
 
@@ -216,7 +221,7 @@ class Service:
 
     # -- recordings --------------------------------------------------------------------------
     async def upload(self, request: Request) -> dict[str, Any]:
-        with self.slots.take():  # parsing megabytes of CSV is work like a run
+        with self.uploads.take():
             return await self._upload(request)
 
     async def _upload(self, request: Request) -> dict[str, Any]:
@@ -227,9 +232,8 @@ class Service:
             raise ApiError(422, "the recording is not UTF-8 text", parameter="recording") \
                 from None
         name = _safe_label(request.query_params.get("name", "upload.csv"))
-        ref = await self.register(text, name)
-        out = recording_out(ref)
-        return {**out, "expires_in_s": recordings.UPLOAD_TTL_S}
+        info = await self.register(text, name, recordings.register_info)
+        return {**_described(info), "expires_in_s": recordings.UPLOAD_TTL_S}
 
 
 def _sweep_answer(lesson_id: str, name: str, base: dict[str, Any], names: list[str],
@@ -244,7 +248,10 @@ def _sweep_answer(lesson_id: str, name: str, base: dict[str, Any], names: list[s
 
 
 def recording_out(ref: str) -> dict[str, Any]:
-    info = recordings.info(ref)
+    return _described(recordings.info(ref))
+
+
+def _described(info: recordings.RecordingInfo) -> dict[str, Any]:
     return {"id": info.ref, "description": info.description, "duration_s": info.duration_s,
             "samples": info.samples, "rate_hz": info.rate_hz}
 
