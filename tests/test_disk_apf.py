@@ -72,3 +72,10 @@ def test_path_measures_of_the_unobstructed_run_are_its_own():
     # the box clips u_des to the diagonal first: longer than the straight line, the same
     assert lengths[0] == pytest.approx(lengths[1], rel=1e-12)
     assert lengths[0] > math.dist((0, 0), (2, 2.5))
+
+
+def test_the_study_says_the_cbf_acts_farther_out():
+    from lessons.study import check
+
+    wrong = check("disk-2d", "field", "the potential field")
+    assert not wrong.correct and wrong.answer == "the CBF" and wrong.clear

@@ -152,3 +152,16 @@ def test_the_map_is_a_grid_of_runs_cached_by_settings_and_drawn():
     assert L.stuck_map() is first
     pts = L.scene().by_name()["stuck_map"]
     assert len(pts.points) == len(first.starts) and pts.colors.shape == (len(first.starts), 3)
+
+
+@pytest.mark.parametrize(("exercise", "truth"), [
+    ("collinear", "on the disk's boundary, short of the target"),
+    ("rotation", "yes, some starts stay stuck"),
+    ("double", "it enters a disk"),
+])
+def test_the_study_answers_are_what_the_text_says(exercise, truth):
+    from lessons.study import GUIDES, check
+
+    other = next(c for c in GUIDES["many-obstacles"].exercise(exercise).choices if c != truth)
+    wrong = check("many-obstacles", exercise, other)  # one run: the answer comes with it
+    assert not wrong.correct and wrong.answer == truth and wrong.clear and wrong.detail

@@ -93,6 +93,24 @@ def _gamma_distance(prediction: str) -> Outcome:
                   compared(rows[1][1], rows[0][1], "closest distance, γ = 2 against γ = 1"))
 
 
+def _field_or_barrier(prediction: str) -> Outcome:
+    rows = []
+    for f in ("cbf", "apf"):
+        lesson = Disk2D(filter=f)
+        lesson.run()
+        m = lesson.metrics()
+        rows.append((f, m["acts_from"], m["dist_min_mm"], m["deviation_max"]))
+    truth = "the CBF" if rows[0][1] > rows[1][1] else "the potential field"
+    detail = (table(rows, ("filter", "first acts at clearance [m]", "closest [mm]",
+                           "largest deviation [m]"))
+              + "\n\nThe field's push exists from ρ₀ = 0.5 m on, but while u_des is far outside "
+              "the box the clip hides it; the CBF's row binds as soon as u_des would make h "
+              "fall faster than γh allows, which at γ = 1 is more than a metre away.")
+    return choice(prediction, truth, detail,
+                  compared(rows[0][1], rows[1][1], "clearance where each first acts, CBF "
+                           "against field"))
+
+
 DISK_2D = Guide(
     notices=(
         Notice("The filter picks the admissible input nearest to u_des. "
@@ -102,6 +120,8 @@ DISK_2D = Guide(
                + sentence(by_id(Disk2D.claims, "d2-fig5")), "Figs. 4–5", "gamma"),
         Notice("The barrier's form matters at equal γ. "
                + sentence(by_id(Disk2D.claims, "d2-squared")), "eq. (6)", "barrier"),
+        Notice(sentence(by_id(Disk2D.claims, "d2-apf-minimum")), "ref. [13], Khatib 1986",
+               "filter, eta, rho0"),
     ),
     exercises=(
         Exercise("form", "At γ = 1, which barrier keeps the point farther from the disk: the "
@@ -111,5 +131,9 @@ DISK_2D = Guide(
         Exercise("gamma", "Double γ from 1 to 2. Does the closest distance to the disk grow or "
                  "shrink?", "Fig. 4", "choice", _gamma_distance,
                  choices=("it grows", "it shrinks")),
+        Exercise("field", "Switch between filter = cbf (γ = 1) and filter = apf (η = 0.01, "
+                 "ρ₀ = 0.5 m) on the default scene. Which one changes the applied input "
+                 "farther from the disk?", "ref. [13]", "choice", _field_or_barrier,
+                 choices=("the CBF", "the potential field")),
     ),
 )
