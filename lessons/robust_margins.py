@@ -20,7 +20,7 @@ from .claims import text as claims_text
 from .claims.robust import ROBUST_MARGINS as CLAIMS
 from .core import scene as sc
 from .core.barriers import Distance, Row, UpperPositionBraking
-from .core.conditions import Condition
+from .core.conditions import CONDITIONS, CONTINUOUS, Condition
 from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param, ParamError
@@ -50,6 +50,9 @@ class RobustMargins(Lesson):
         Param("margin", WORST_CASE, "robust margin on the row: none (the nominal CBF), "
               "worst-case ‖L_g h‖·d_max, or issf ‖L_g h‖²/ε (Kolathaya & Ames 2019)",
               kind="choice", choices=MARGINS),
+        Param("condition", CONTINUOUS, "the article's ḣ ≥ −γh at each sample (continuous), or "
+              "h(x_{k+1}) ≥ (1 − γ·dt)·h(x_k) over the held step (discrete, ref. [10]); the "
+              "margin shifts either row", kind="choice", choices=CONDITIONS),
         Param("d_max", 1.0, "disturbance bound the filter is designed for (cart: m/s², "
               "disk: m/s)", "m/s² or m/s", min=0.0, max=10.0, label="d_max"),
         Param("disturbance", 1.0, "amplitude of the real disturbance as a fraction of d_max "
@@ -63,7 +66,8 @@ class RobustMargins(Lesson):
         Param("seed", 0, "seed of the random disturbance and of the noise", kind="int",
               min=0, max=10_000, resets=True),
         Param("epsilon", 0.002, "ε of the ISSf term ‖L_g h‖²/ε: smaller is more cautious; "
-              "the run stays above h = −ε·d²/(4γ)", "s³/m", min=1e-5, max=10.0,
+              "the run stays above h = −ε·d²/(4γ); on the disk the term is the constant 1/ε (try "
+              "ε ≈ 1)", "s³/m (cart), s/m (disk)", min=1e-5, max=10.0,
               label="ε"),
         Param("gain", 1.0, "actual actuator gain k (the filter assumes 1): a model mismatch",
               min=0.5, max=1.5),
@@ -153,7 +157,7 @@ class RobustMargins(Lesson):
                                                 name="h")
         else:
             self.barrier = Distance(np.array([p["p_max"] + p["radius"], 0.0]), p["radius"])
-        self.condition = Condition.make("continuous", "linear", p["gamma"], p["dt"])
+        self.condition = Condition.make(p["condition"], "linear", p["gamma"], p["dt"])
         self.margin = RobustMargin(p["margin"], p["d_max"], p["epsilon"])
         e = (1.0,) if self.cart else (1.0, 0.0)
         self._toward = np.array(e)  # the direction of the wall (the disk) in input space

@@ -48,8 +48,13 @@ and the ISSf term is the constant $1/\varepsilon$) it is a closed form: at rest,
 the disk by $d$ along the line, $\gamma h = d_{max} - d$. {{claim:rm-price}}
 
 Both margins are continuous-time statements, like eq. (2); the filter here still samples every
-millisecond and holds its input for the step, which on the cart at rest against the wall (where
-its row has no authority) costs a few micrometres, inside the lesson's tolerance.
+millisecond and holds its input for the step. On the cart at rest against the wall the row has
+no authority ($L_g h = 0$ for $v \le 0$), and each held step there may slip a little; at small
+bounds that costs micrometres, inside the lesson's tolerance, but not at large ones. The
+discrete condition of lesson 6 (ref. [10]) asks the held step itself: its admissible inputs are
+an interval $u \le U(x_k)$, and a disturbance held over the step acts like $u + d$, so the
+worst case is that interval shifted by $d_{max}$, which is what the same margin on the discrete
+row does. {{claim:rm-discrete}}
 
 **Try it.** Switch `margin` between none, worst-case and issf, and `disturbance_kind` between
 constant, sinusoid and random; raise `disturbance` above 1 (beyond the bound) or lower `gain`.

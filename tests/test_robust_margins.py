@@ -114,3 +114,14 @@ def test_a_known_delay_needs_the_push_in_its_prediction():
     assert _metrics(predict_push=True, **late)["gap_end_mm"] == pytest.approx(0.0, abs=1e-3)
     assert _metrics(predict_push=True, delay=0.02, delay_assumed=0.02, duration=2.5)[
         "h_min"] >= 0.0
+
+
+def test_the_discrete_row_with_the_margin_holds_to_round_off_where_the_sampled_one_slips():
+    """At d_max = 3 (60 % of the braking) the held step at the wall defeats the sampled
+    continuous row; the discrete row's interval u <= U shifted by d_max is the exact worst case
+    of a disturbance held over the step."""
+    assert TOL.violated(_metrics(d_max=3.0, duration=2.5)["h_min"])
+    for kw in (dict(d_max=3.0), dict(d_max=1.0, disturbance_kind="random", seed=2),
+               dict(d_max=2.0, disturbance=-1.0)):
+        m = _metrics(condition="discrete", duration=2.5, **kw)
+        assert m["h_min"] >= -1e-12 and m["infeasible_steps"] == 0, kw

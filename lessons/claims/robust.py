@@ -18,6 +18,7 @@ RM_ISSF = tuple(run(RM, margin="issf", d_max=d) for d in (0.5, 2.0))
 RM_WC05 = run(RM, d_max=0.5)
 RM_DISK = tuple(run(RM, robot="disk", disturbance=0.0, d_max=d) for d in (1.0, 2.0))
 RM_DISK_NOMINAL = run(RM, robot="disk", margin="none")
+RM_BIG = tuple(run(RM, d_max=3.0, condition=c) for c in ("continuous", "discrete"))
 LATE = {"delay": 0.02, "delay_assumed": 0.02}
 RM_LATE = run(RM, **LATE)
 RM_LATE_PUSH = tuple(run(RM, predict_push=True, **LATE, **kw) for kw in (
@@ -99,4 +100,14 @@ ROBUST_MARGINS = (
                           holds(tol, n["h0"], "smallest h, worst-push predictor, no push [m]"),
                           larger(n["g0"], n["g"], "room kept [mm], no push vs pushed")),
           "ref. [11]"),
+    Claim("rm-discrete", RM,
+          "At $d_{{max}}$ = 3 m/s², 60 % of the cart's braking, the sampled continuous row "
+          "with the worst-case margin lets the cart {over:.1f} mm past the wall; the discrete "
+          "row with the same margin keeps $h$ at {hd:.1e} m or above.",
+          RM_BIG,
+          lambda ms: {"over": -ms[0]["gap_min_mm"], "hc": ms[0]["h_min"],
+                      "hd": ms[1]["h_min"]},
+          lambda n, tol: (violated(tol, n["hc"], "smallest h, continuous, d_max = 3 [m]"),
+                          holds(tol, n["hd"], "smallest h, discrete, d_max = 3 [m]")),
+          "ref. [10]"),
 )
