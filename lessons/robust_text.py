@@ -18,9 +18,9 @@ the cart ($\ddot p = k u + d$, wall at $p_M$) the barrier is eq. (5)'s braking r
 braking the disturbance can steal already subtracted, $b = 0.9\,u_M - d_{max}$ (a tenth of
 $u_M$ kept in reserve), so that some admissible input meets the shifted row even at $h = 0$.
 {{claim:rm-within}} A bound is a promise about the world, though, and the margin covers only
-what it promises: {{claim:rm-beyond}} The same goes for what the model gets wrong in other
+what it promises. {{claim:rm-beyond}} The same goes for what the model gets wrong in other
 ways. An actuator gain $k \ne 1$ acts like a disturbance $(k - 1)u$ that the bound may not
-include, and a noisy position reading moves $h$ itself, which no input margin sees:
+include, and a noisy position reading moves $h$ itself, which no input margin sees.
 {{claim:rm-mismatch}}
 
 **A delay, and what the predictor assumes.** As in lesson 6, a command acts $\tau$ after its
