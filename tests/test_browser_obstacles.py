@@ -20,7 +20,9 @@ def test_many_obstacles_renders_plays_and_draws_its_map(open_app):  # noqa: F811
     _wait(lambda: page.locator(".uplot").count() >= 3, timeout=30, what="the three plots")
     assert page.get_by_text("Many obstacles", exact=False).first.is_visible()
     controls = session.panels.controls
-    controls["duration"].handle.value = 6.0  # long enough to reach the notch
+    with session.lock:  # play fast: the run is 6 s long, enough to reach the notch
+        session.set_speed(4.0)
+    controls["duration"].handle.value = 6.0
     _wait(lambda: session.lesson.done and session.lesson.duration == 6.0, timeout=90,
           what="the default run to finish")
     m = session.lesson.metrics()
