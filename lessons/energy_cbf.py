@@ -371,13 +371,17 @@ class EnergyCBF(Lesson):
                             radius=p["obstacle_radius"], drag="obstacle",
                             drag_axes=(True, True, True), label="obstacle (drag)"),
                      Polyline("wrist_path", BLUE, points=self.trail(), width=3.0)]
+        reach = p["obstacle_radius"] + p["wrist_radius"]
         for i, m in enumerate(self.modes):
             solid = m == p["mode"]
+            # Red only where the lesson's verdict says collision (its Tolerance), not h < 0.
+            gap_mm = 1e3 * (float(np.linalg.norm(self.P[i] - self.p_obs)) - reach)
             els.append(Robot(f"robot_{m}", MODE_COLORS[m], opacity=1.0 if solid else 0.35,
                              urdf=URDF_PATH, q=self.Q[i].copy(), label=m))
             els.append(Sphere(f"wrist_{m}", MODE_COLORS[m] if not solid else GREEN,
                               opacity=0.45 if solid else 0.25, center=self.P[i].copy(),
-                              radius=max(p["wrist_radius"], 0.005), alarm=bool(self.h[i] < 0)))
+                              radius=max(p["wrist_radius"], 0.005),
+                              alarm=self.tolerance.violated(gap_mm)))
         els += comparison_trails(comparison)
         return Scene(els, view="3d", center=(0.2, 0.3, 0.35), extent=1.6)
 

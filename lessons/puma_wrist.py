@@ -176,12 +176,19 @@ class PumaWrist(Lesson):
     def trail(self) -> np.ndarray:
         return self.history.points("px", "py", "pz")
 
+    def _collides(self) -> bool:
+        """The wrist sphere's red alarm: the lesson's verdict on the gap now (its Tolerance),
+        so the scene never calls a collision what every other face calls clear."""
+        reach = self.p["obstacle_radius"] + self.p["wrist_radius"]
+        gap_mm = 1e3 * (float(np.linalg.norm(self.p_wrist - self.p_obs)) - reach)
+        return self.tolerance.violated(gap_mm)
+
     def scene(self, comparison: list[Comparison] | None = None) -> Scene:
         p = self.p
         els = [
             Robot("puma", (200, 200, 210), urdf=URDF_PATH, q=self.q.copy()),
             Sphere("wrist_sphere", GREEN, opacity=0.45, center=self.p_wrist.copy(),
-                   radius=max(p["wrist_radius"], 0.005), alarm=self.row().h < 0),
+                   radius=max(p["wrist_radius"], 0.005), alarm=self._collides()),
             Sphere("obstacle", RED, opacity=0.85, center=self.p_obs.copy(),
                    radius=p["obstacle_radius"], drag="obstacle", drag_axes=(True, True, True),
                    label="obstacle (drag)"),

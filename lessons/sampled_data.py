@@ -268,7 +268,8 @@ class SampledData(Lesson):
         p = self.p
         v_top = self._v_extent()
         h = self.history
-        bad = np.column_stack([h["p"], h["v"]])[h["h"] < -1e-9] if len(h) else np.zeros((0, 2))
+        bad = (np.column_stack([h["p"], h["v"]])[self.tolerance.below(h)] if len(h)
+               else np.zeros((0, 2)))  # red: the steps the lesson's verdict calls violated
         wall = np.array([[p["p_max"], -v_top], [p["p_max"], v_top]])
         samples = np.array(self.samples).reshape(-1, 2)
         els = [

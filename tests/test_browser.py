@@ -371,7 +371,7 @@ def test_the_wrist_sphere_turns_red_in_3d_while_it_collides(open_app):
         session.seek(0.0)
     _wait(lambda: session.playback.seeking is None, what="the seek to the start")
     _wrist_pixel(page, session, lambda c: c[1] > c[0] + 10, "the clear wrist sphere is not green")
-    assert page.get_by_text("h < 0: collision").count() == 0  # the mark went with it
+    assert page.get_by_text("collision (beyond tolerance)").count() == 0  # the mark went with it
 
 
 def test_lesson_5_shows_the_person_carrying_the_box(open_app):

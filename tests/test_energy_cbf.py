@@ -90,11 +90,12 @@ def test_continuous_energy_cbf_holds_while_gamma_dt_is_small():
                                      obstacle=SAG_OBSTACLE)), g
 
 
-def test_continuous_energy_cbf_dips_a_fraction_of_a_millimetre_at_large_gamma():
-    """The text: at γ of a few hundred the held command makes h dip below the tolerance, by
-    less than a millimetre in the article's scene; the discrete condition does not."""
+def test_continuous_energy_cbf_dips_a_hundredth_of_a_millimetre_at_large_gamma():
+    """The text (claim ec-dips): at γ of a few hundred the held command makes the wrist dip
+    about a hundredth of a millimetre in the article's scene, the order of the lesson's
+    0.02 mm tolerance; the discrete condition does not dip beyond it."""
     worst = min(_gap("energy", gamma=g) for g in (200.0, 500.0, 1000.0))
-    assert worst > -1.0 and TOL.violated(worst)
+    assert -0.03 < worst < -0.005
     assert all(not TOL.violated(_gap("energy", gamma=g, condition="discrete"))
                for g in (200.0, 500.0, 1000.0))
 

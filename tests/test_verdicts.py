@@ -100,3 +100,29 @@ def test_api_sweep_returns_the_lessons_verdict(client):
     r = client.post("/api/lessons/sampled-data/sweeps", json=body,
                     headers={"Accept": "text/csv"})
     assert r.text.splitlines()[0].endswith(",verdict")
+
+
+@pytest.mark.parametrize("mode,gamma,red", [("energy", 200.0, False), ("kinematic", 20.0, True)])
+def test_the_red_wrist_is_the_lessons_verdict(mode, gamma, red):
+    """Lesson 4's wrist turns red when the lesson's Tolerance calls the gap a collision: the
+    energy filter's 0.012 mm dip at γ = 200 (inside 0.02 mm) stays green, the kinematic
+    filter's 12 mm at γ = 20 turns red."""
+    cls = get_lesson("energy-cbf")
+    values = {"mode": mode, "gamma": gamma, "ghosts": False}
+    first = cls(**values)
+    first.run()
+    k = int(first.history["gap_mm"].argmin())
+    assert first.history["gap_mm"][k] < 0  # the dip is real in both runs
+    lesson = cls(**values)
+    for _ in range(k + 1):
+        lesson.step()
+    wrist = next(e for e in lesson.scene().elements if e.name == f"wrist_{mode}")
+    assert wrist.alarm is red
+
+
+def test_lesson6_red_marks_are_the_steps_the_verdict_calls_violated():
+    lesson = get_lesson("sampled-data")(condition="discrete", control_period=0.1)
+    lesson.run()
+    assert (lesson.history["h"] < 0).any()  # round-off below zero
+    marks = next(e for e in lesson.scene().elements if e.name == "violations")
+    assert len(marks.points) == 0

@@ -122,8 +122,9 @@ def shown_color(el: Element) -> tuple[int, int, int]:
 
 
 def _sphere(el: Sphere, ctx: Context) -> Spec:
-    """A sphere, or a disk in a flat view. Its colour is live; an alarm (h < 0) turns it red
-    and more opaque (which recreates the node: alarms come and go rarely)."""
+    """A sphere, or a disk in a flat view. Its colour is live; an alarm (the lesson's verdict:
+    beyond its tolerance) turns it red and more opaque (which recreates the node: alarms come
+    and go rarely)."""
     center = np.asarray(el.center, float)
     if ctx.flat:  # a flat disk just under the drawing plane, so lines stay visible over it
         height = 0.004 * ctx.extent
@@ -146,7 +147,7 @@ def _alarm_caption(el: Element, ctx: Context) -> Spec | None:
     pos = np.asarray(el.center, float) + np.array([0.7, -0.7, 0.7]) * float(el.radius)
     return Spec("add_label", {"font_size_mode": "screen", "anchor": "top-left",
                               "font_screen_scale": 0.85},
-                {"text": "h < 0: collision", "position": pos + ctx.lift(8.0)})
+                {"text": "collision (beyond tolerance)", "position": pos + ctx.lift(8.0)})
 
 
 def _points(el: Points, ctx: Context) -> Spec:
