@@ -7,8 +7,9 @@ logged a traceback per attempt. So (``GuardedH11``, uvicorn's own h11 protocol o
 
 * a request must have arrived whole ``READ_S`` seconds after the connection opened (or after
   the previous answer on a kept-alive connection); otherwise the connection is closed;
-* at most ``MAX_CONNECTIONS`` are open at once; the next ones are answered 503 and closed at
-  once, so the file limit (raised to its hard maximum at start) is never reached.
+* at most a quarter of the open-file limit (raised to its hard maximum at start; at most
+  ``MAX_CONNECTIONS``) are open at once; the next ones are answered 503 and closed at once,
+  so the limit is never reached and the UI's tabs in the same process keep their sockets.
 
 A refusal is logged once a minute at most.
 """
@@ -27,7 +28,7 @@ from uvicorn.protocols.http.h11_impl import H11Protocol
 log = logging.getLogger("cbf_lab.api")
 
 READ_S = 20.0  # headers and body; an 8 MiB upload at 1 MB/s takes 8 s
-MAX_CONNECTIONS = 256
+MAX_CONNECTIONS = 4096
 _BUSY = (b"HTTP/1.1 503 Service Unavailable\r\ncontent-type: text/plain\r\n"
          b"content-length: 24\r\nconnection: close\r\nretry-after: 2\r\n\r\n"
          b"too many connections now")
@@ -51,11 +52,23 @@ def raise_file_limit() -> None:
         pass
 
 
+def connection_cap() -> int:
+    """A quarter of the open-file limit (sockets are files), 64 to ``MAX_CONNECTIONS``."""
+    try:
+        soft = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+    except (ValueError, OSError):
+        return 256
+    if soft == resource.RLIM_INFINITY:
+        return MAX_CONNECTIONS
+    return max(64, min(MAX_CONNECTIONS, soft // 4))
+
+
 class GuardedH11(H11Protocol):
     """uvicorn's h11 protocol with a request deadline and a connection cap."""
 
-    max_connections = MAX_CONNECTIONS
+    max_connections: int | None = None  # None: ``connection_cap()``, read once
     read_s = READ_S
+    _cap: int | None = None
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -63,8 +76,10 @@ class GuardedH11(H11Protocol):
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
-        if len(self.connections) > self.max_connections:
-            _tell(f"over {self.max_connections} connections open: new ones get 503")
+        cap = self.max_connections or GuardedH11._cap or connection_cap()
+        GuardedH11._cap = GuardedH11._cap or cap
+        if len(self.connections) > cap:
+            _tell(f"over {cap} connections open: new ones get 503")
             transport.write(_BUSY)
             transport.close()
             return
