@@ -130,8 +130,9 @@ class PhasePlane(Lesson):
     text = claims_text(TEXT, CLAIMS + HOCBF_CLAIMS)
     claims = CLAIMS + HOCBF_CLAIMS
     PARAMS = (
-        Param("gamma", 5.0, "CBF gain: larger lets the state approach the boundary faster",
-              "1/s", min=0.01, max=200.0, label="γ"),
+        Param("gamma", 5.0, "CBF gain: larger lets the state approach the boundary faster "
+              "(unit 1/s for α = γh; with the cubic γh³ or γ·atan(h) it only scales α, and its "
+              "unit follows h's)", "1/s", min=0.01, max=200.0, label="γ"),
         Param("p_min", -1.0, "lower position bound p_m", "m", min=-5.0, max=-0.05,
               label="p_m"),
         Param("p_max", 1.0, "upper position bound p_M", "m", min=0.05, max=5.0,
