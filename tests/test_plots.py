@@ -5,6 +5,7 @@ linear)."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from app.ui.widgets.comparison_plot import signal_plot
@@ -39,3 +40,20 @@ def test_qp_time_is_on_a_log_axis():
         for plot in cls.plots:
             if "filter_us" in plot.series:
                 assert plot.log_y, cls.id
+
+
+def test_no_comparison_trail_takes_the_obstacles_red():
+    from lessons.core.scene import RED, comparison_trails
+
+    runs = [(float(i), np.zeros((2, 3))) for i in range(8)]
+    assert all(line.color != RED for line in comparison_trails(runs))
+
+
+def test_the_legend_lists_only_the_trails_that_are_drawn():
+    from app.ui.scene.elements import legend_entries
+    from lessons.core.scene import BLUE, Polyline, Scene
+
+    scene = Scene([Polyline("path", BLUE, label="path", trail=True),
+                   Polyline("bounds", BLUE, label="bounds")])
+    assert [n for n, _ in legend_entries(scene)] == ["path", "bounds"]
+    assert [n for n, _ in legend_entries(scene, show_trails=False)] == ["bounds"]

@@ -162,12 +162,16 @@ def lift(points: np.ndarray, z: float = 0.0) -> np.ndarray:
     return np.column_stack([points, np.full(len(points), z)])
 
 
+# Comparison trails never take the obstacles' red: a red path would read as a collision.
+TRAIL_PALETTE: tuple[Color, ...] = tuple(c for c in PALETTE if c != RED)
+
+
 def comparison_trails(comparison: list | None, param: str = "γ", first_color: int = 1,
                       width: float = 2.0) -> list[Polyline]:
-    """One labelled polyline per comparison run (Figures 3, 4, 13), in palette order; each
-    run is a ``Comparison`` (value, trail, ...) from ``Lesson.comparison``."""
-    return [Polyline(f"compare_{i}", PALETTE[(i + first_color) % len(PALETTE)], points=run[1],
-                     width=width, label=f"{param} = {run[0]:g}")
+    """One labelled polyline per comparison run (Figures 3, 4, 13), in palette order (red
+    left out); each run is a ``Comparison`` (value, trail, ...) from ``Lesson.comparison``."""
+    return [Polyline(f"compare_{i}", TRAIL_PALETTE[(i + first_color) % len(TRAIL_PALETTE)],
+                     points=run[1], width=width, label=f"{param} = {run[0]:g}")
             for i, run in enumerate(comparison or [])]
 
 

@@ -311,7 +311,10 @@ def element_specs(el: Element, ctx: Context) -> list[tuple[str, Spec]]:
     return out
 
 
-def legend_entries(scene: Scene) -> list[tuple[str, tuple[int, int, int]]]:
-    """Labels of lines and regions, which have no single spot to write them on: a legend."""
+def legend_entries(scene: Scene, show_trails: bool = True
+                   ) -> list[tuple[str, tuple[int, int, int]]]:
+    """Labels of lines and regions, which have no single spot to write them on: a legend.
+    A trail the toggle hides is not listed (a legend names only what is drawn)."""
     return [(e.label, e.color) for e in scene.elements
-            if e.label and isinstance(e, (Polyline, Region, Points, Group))]
+            if e.label and isinstance(e, (Polyline, Region, Points, Group))
+            and (show_trails or not (isinstance(e, Polyline) and e.trail))]

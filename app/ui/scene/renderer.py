@@ -126,7 +126,7 @@ class SceneRenderer:
         for path in [p for p in self._trails if p not in seen]:
             self._trails.pop(path).remove()
         self.drags.sync(scene.elements, self.ctx.extent)
-        self.legend = legend_entries(scene)
+        self.legend = legend_entries(scene, self.show_trails)
 
     def _lines_due(self, throttle: bool) -> bool:
         """Whether the drawn lines are updated this frame (always, unless ``throttle``)."""
