@@ -38,7 +38,7 @@ from lessons.core.barriers import Row
 from lessons.core.lesson import Comparison, Plot
 from lessons.core.records import History
 from lessons.core.scene import (
-    PALETTE,
+    TRAIL_PALETTE,
     Arrow,
     Label,
     Point,
@@ -548,7 +548,8 @@ def test_trail_colors_follow_each_lessons_palette_offset():
     fake = [Comparison(v, np.zeros((2, 3)), np.array([0.0, 1.0]), np.zeros(2))
             for v in (1.0, 3.0, 10.0)]
     scene = lessons.REGISTRY["human-replay"]().scene(comparison=fake)
-    assert trail_colors(scene) == [PALETTE[(i + 2) % len(PALETTE)] for i in range(3)]
+    assert trail_colors(scene) == [TRAIL_PALETTE[(i + 2) % len(TRAIL_PALETTE)]
+                                   for i in range(3)]
 
 
 def test_xy_plot_shows_the_safe_set_boundary_and_the_live_point(make_session):
