@@ -60,7 +60,7 @@ class RobustMargins(Lesson):
               "way)", "× d_max", min=-3.0, max=3.0),
         Param("disturbance_kind", "constant", "constant (pushing toward the wall), sinusoid "
               "at the frequency, or random (a seeded uniform draw every 1/frequency s)",
-              kind="choice", choices=KINDS),
+              kind="choice", choices=KINDS, label="kind of d"),
         Param("frequency", 2.0, "sinusoid frequency, or draws per second (random)", "Hz",
               min=0.01, max=100.0),
         Param("seed", 0, "seed of the random disturbance and of the noise", kind="int",
