@@ -125,3 +125,15 @@ def test_the_discrete_row_with_the_margin_holds_to_round_off_where_the_sampled_o
                dict(d_max=2.0, disturbance=-1.0)):
         m = _metrics(condition="discrete", duration=2.5, **kw)
         assert m["h_min"] >= -1e-12 and m["infeasible_steps"] == 0, kw
+
+
+def test_scenes_of_both_robots_mark_the_leak():
+    cart = RobustMargins(margin="none", duration=2.0)
+    cart.run()
+    els = cart.scene().by_name()
+    assert "wall" in els and len(els["violations"].points) > 0
+    disk = RobustMargins(robot="disk", duration=1.0)
+    disk.run()
+    els = disk.scene(comparison=disk.comparison(values=(0.5,))).by_name()
+    assert els["obstacle"].radius == pytest.approx(0.3) and not els["obstacle"].alarm
+    assert len(els["violations"].points) == 0 and "compare_0" in els
