@@ -119,7 +119,9 @@ class ManyObstacles(Lesson):
               "that holds the robot on a boundary (0: no remedy)", "deg", min=-80.0,
               max=80.0, label="θ"),
         Param("map_grid", 0, "starts per side of the map of stuck starts (0: no map); each "
-              "start is one headless run of these settings", kind="int", min=0, max=12),
+              "start is one headless run of these settings, made when the run ends (a few "
+              "seconds for 6 per side) and kept for these settings", kind="int", min=0,
+              max=12),
         Param("dt", 0.01, "control period; the input is held over it and the plant moves "
               "exactly (zero-order hold)", "s", min=1e-3, max=0.05, resets=True),
         Param("duration", 15.0, "simulated time", "s", min=0.01, max=120.0, resets=True),
