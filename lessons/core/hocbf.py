@@ -10,6 +10,9 @@ For the double integrator ψ₁ is affine in the state, so the HOCBF is exactly 
 exact through the zero-order hold), and the barrier objects below are just that. Keeping
 ψ₁ >= 0 and ψ₀ >= 0 keeps the cart off the wall.
 
+With linear class-K terms this is the exponential CBF of Nguyen and Sreenath (2016) too:
+ψ₂ = ḧ + (α₁ + α₂)ḣ + α₁α₂h >= 0 is their ḧ >= -k₁h - k₂ḣ with k₁ = α₁α₂, k₂ = α₁ + α₂.
+
 Unlike eq. (5)'s braking barrier, ψ₁ knows nothing of the input bound: the row asks for
 u <= -α₁v + α₂ψ₁, which is below u_m (no admissible input) wherever
 
