@@ -75,11 +75,19 @@ def record(results: Sequence[Result], path: Path) -> None:
     now over what the file holds, so claims not checked this time keep theirs."""
     numbers = {**recorded_in(path), **{r.claim.id: {k: float(v) for k, v in r.numbers.items()}
                                        for r in results}}
-    body = pprint.pformat(dict(sorted(numbers.items())), width=96, sort_dicts=True)
-    path.write_text('"""The numbers of the last full claims check, written by ``cbf-lab claims '
-                    '--write``; do not\nedit by hand (the claims test compares them with a '
-                    'fresh check)."""\n\nNUMBERS: dict[str, dict[str, float]] = '
-                    f"{body}\n", encoding="utf-8")
+    path.write_text(recorded_source(numbers), encoding="utf-8")
+
+
+def recorded_source(numbers: dict[str, dict[str, float]]) -> str:
+    """recorded.py's text: one claim per entry, lines within the project's 100 columns."""
+    entries = []
+    for claim_id, values in sorted(numbers.items()):
+        body = pprint.pformat(values, width=90, sort_dicts=True).replace("\n", "\n    ")
+        entries.append(f"    {claim_id!r}:\n    {body},")
+    return ('"""The numbers of the last full claims check, written by ``cbf-lab claims '
+            '--write``; do not\nedit by hand (the claims test compares them with a fresh '
+            'check)."""\n\nNUMBERS: dict[str, dict[str, float]] = {\n'
+            + "\n".join(entries) + "\n}\n")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -74,7 +74,7 @@ every instant of it. For this lesson, sampling costs nothing.
 
 **Try it.** Drag the red obstacle, the target or the start. A small $\gamma$ makes the filter
 act far from the disk and keep a wide berth; a large one lets the point skim the boundary
-(Figure 4): {{claim:d2-fig4}} {{claim:d2-fig5}} (Figure 5). Switch the barrier to the plain
+(Figure 4). {{claim:d2-fig4}} In Figure 5's terms, {{claim:d2-fig5}} Switch the barrier to the plain
 distance and compare how close the point comes at the same $\gamma$.
 """
 

@@ -61,7 +61,7 @@ assumption that the arm tracks the command exactly; lesson 4 drops it.
 **Try it.** Drag the red obstacle anywhere in 3D, change $\gamma$, or switch the nominal motion
 to *target*: the wrist then follows a resolved-rate law toward the orange target (drag it too),
 and the filter bends that motion around the obstacle. Turn the filter off to see the collision
-it prevents: {{claim:pw-fig6}}
+it prevents. {{claim:pw-fig6}}
 """
 
 JOINTS = range(1, 7)

@@ -82,7 +82,8 @@ solves with clarabel's cone instead of a half-plane.
 
 **Try it.** Sweep the control period and read the verdicts: the continuous condition fails at
 the long periods, the discrete one holds at every period. Raise the delay, switch the condition, and
-compare how close each run gets (dots: the samples; red: $h < 0$).
+compare how close each run gets (dots: the samples; red: the steps the lesson's verdict calls
+violated, below its tolerance of $10^{-9}$ m).
 """
 
 

@@ -12,7 +12,7 @@ PW_OFF = run(PW, filter_on=False)
 
 PUMA_WRIST = (
     Claim("pw-fig7", PW,
-          "In the article's scene ($\\gamma = 5$) the smallest $h$ is {h:.2g} m²: a gap of "
+          "At the article's $\\gamma = 5$ the smallest $h$ is {h:.2g} m²: a gap of "
           "**{gap:.1f} mm** between the spheres, not the 3.2 cm printed in the article.",
           (PW_G5,),
           lambda ms: {"h": ms[0]["h_min"], "gap": ms[0]["gap_min_mm"]},
@@ -85,7 +85,7 @@ ENERGY_CBF = (
                                for k in ("e5", "e20", "e50")),
           "Fig. 9"),
     Claim("ec-dips", EC,
-          "With $\\mathrm{{d}}t$ = 1 ms the energy filter dips {d200:.3f} mm into the safety "
+          "At $\\mathrm{{d}}t$ = 1 ms the energy filter dips {d200:.3f} mm into the safety "
           "radius at $\\gamma = 200$, about a hundredth of a millimetre; with "
           "$\\gamma_e = 300$ it enters by {d300:.2f} mm already at $\\gamma = 5$; with "
           "$\\mathrm{{d}}t$ = 5 ms and $\\gamma = 200$ ($\\gamma\\,\\mathrm{{d}}t = 1$) it enters "

@@ -50,7 +50,7 @@ HUMAN_REPLAY = (
           lambda n, tol: (larger(n["na"], n["nc"], "rows without authority vs conflicts"),),
           ""),
     Claim("hr-continuous", HR,
-          "Written as a continuous condition the filter finds no admissible input on {n:.0f} "
+          "In that form the filter finds no admissible input on {n:.0f} "
           "steps ({pct:.1f} % of the replay), all {nc:.0f} of them conflicts with the joint "
           "limits: near $\\dot d = 0$ the row's input coefficient is small but not zero, so "
           "meeting it would take more joint acceleration than allowed. A further {unc:.0f} "

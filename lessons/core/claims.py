@@ -27,6 +27,13 @@ from typing import Any
 from .verdict import Margin, Tolerance, against, banded, compared
 
 Metrics = Mapping[str, float]
+SCIENTIFIC = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)e([+-]\d+)\b")
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _power_of_ten(m: re.Match[str]) -> str:
+    exponent = str(int(m.group(2))).translate(_SUPERSCRIPT)
+    return f"{m.group(1)}·10{exponent}"
 Numbers = dict[str, float]
 
 
@@ -115,7 +122,8 @@ class Claim:
     figure: str = ""
 
     def sentence(self, numbers: Mapping[str, float]) -> str:
-        return self.text.format(**numbers)
+        """The sentence with its numbers; 2.4e-10 reads 2.4·10⁻¹⁰ (a lesson text is prose)."""
+        return SCIENTIFIC.sub(_power_of_ten, self.text.format(**numbers))
 
 
 @dataclass(frozen=True)
