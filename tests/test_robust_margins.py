@@ -137,3 +137,16 @@ def test_scenes_of_both_robots_mark_the_leak():
     els = disk.scene(comparison=disk.comparison(values=(0.5,))).by_name()
     assert els["obstacle"].radius == pytest.approx(0.3) and not els["obstacle"].alarm
     assert len(els["violations"].points) == 0 and "compare_0" in els
+
+
+def test_the_discrete_braking_row_keeps_its_direction_once_the_cart_cannot_stop():
+    """Past the point of no return (no braking stops it by the floor) the discrete row still
+    asks for braking, with a slope the infeasible fallback keeps (it used to underflow to 0,
+    the fallback dropped the row and applied u_des: the nominal run then leaked 271 mm)."""
+    from lessons.core.barriers import braking_bound
+
+    u, slope = braking_bound(room=-0.01, v=0.03, brake=5.0, T=0.001, floor=-0.0099)
+    assert u < -1e6 and slope < -1e-9 and np.isfinite(u)
+    m = _metrics(condition="discrete", margin="none", duration=2.5)
+    assert TOL.violated(m["h_min"]) and m["overshoot_mm"] < 30.0
+    assert m["gap_end_mm"] > -TOL.gap_mm  # and the discrete row brings it back

@@ -128,6 +128,9 @@ class Barrier:
 
 
 # -- the double integrator's four barriers, eq. (5) --------------------------------------------
+SPAN_MIN = 1e-12  # m: the room to the floor asked for when the cart cannot be stopped at all
+
+
 def braking_bound(room: float, v: float, brake: float, T: float, floor: float
                   ) -> tuple[float, float]:
     """The largest input u, held for T, that keeps h = room - v₊²/(2·brake) >= floor at every
@@ -145,7 +148,13 @@ def braking_bound(room: float, v: float, brake: float, T: float, floor: float
     if v > 0.0:  # it stops inside the period: the stop point room - v²/(2|u|) must stay >= floor
         span = max(room - floor, 1e-300)
         u = -v * v / (2.0 * span)
-        return u, -v * v / (2.0 * u * u)
+        if abs(u) < 1e150:  # else u² overflows and the slope below underflows to 0
+            return u, -v * v / (2.0 * u * u)
+        # No braking stops it by the floor (a state already past it, e.g. pushed there by a
+        # disturbance): ask for more braking than any box allows, along the end-of-period slope,
+        # so the row keeps its direction (its tangent slope would underflow to 0 and the
+        # infeasible fallback drop it as a row without authority).
+        return -v * v / (2.0 * SPAN_MIN), -0.5 * T * T
     # moving away or at rest: h(T) = room - vT - uT²/2 (it is still moving away at T)
     return 2.0 * (room - v * T - floor) / (T * T), -0.5 * T * T
 
