@@ -150,3 +150,13 @@ def test_the_discrete_braking_row_keeps_its_direction_once_the_cart_cannot_stop(
     m = _metrics(condition="discrete", margin="none", duration=2.5)
     assert TOL.violated(m["h_min"]) and m["overshoot_mm"] < 30.0
     assert m["gap_end_mm"] > -TOL.gap_mm  # and the discrete row brings it back
+
+
+@pytest.mark.parametrize(("exercise", "answer"), [
+    ("which-leaks", "the nominal row (margin none)"),
+    ("beyond", "it goes through the wall"), ("weak-drive", "it goes through the wall")])
+def test_study_answers_are_what_the_text_claims(exercise, answer):
+    from lessons.study import check
+
+    outcome = check("robust-margins", exercise, answer)
+    assert outcome.correct and outcome.answer == answer and outcome.clear

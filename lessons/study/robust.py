@@ -8,6 +8,8 @@ from .model import Exercise, Guide, Notice, Outcome, choice, table
 
 TOLERANCE = RobustMargins.tolerance
 MARGIN_CHOICES = ("none", "worst-case", "issf")
+SHOWN = {"none": "the nominal row (margin none)", "worst-case": "the worst-case margin",
+         "issf": "the ISSf term"}
 
 
 def _metrics(**values: object) -> dict[str, float]:
@@ -21,7 +23,7 @@ def _which_holds(prediction: str) -> Outcome:
     "which is the only one that leaks"."""
     rows = [(m, _metrics(margin=m)["h_min"]) for m in MARGIN_CHOICES]
     leaking = [m for m, h in rows if TOLERANCE.violated(h)]
-    truth = leaking[0] if len(leaking) == 1 else "more than one"
+    truth = SHOWN[leaking[0]] if len(leaking) == 1 else "more than one"
     return choice(prediction, truth, table(rows, ("margin", "smallest h [m]"))
                   + "\n\nThe nominal row does not see L_g h·d; both margins cover it.",
                   *(TOLERANCE.margin(h, f"smallest h, {m} [m]") for m, h in rows))
@@ -65,8 +67,8 @@ ROBUST_MARGINS = Guide(
     ),
     exercises=(
         Exercise("which-leaks", "A constant disturbance at its bound pushes the cart toward "
-                 "the wall. Which margin lets it through?", "ref. [11]", "choice",
-                 _which_holds, choices=(*MARGIN_CHOICES, "more than one")),
+                 "the wall. Which filter lets it through?", "ref. [11]", "choice",
+                 _which_holds, choices=(*SHOWN.values(), "more than one")),
         Exercise("beyond", "With the worst-case margin for 1 m/s², the real push is 1.5 m/s². "
                  "Does the cart stay clear?", "ref. [11]", "choice", _beyond, choices=CLEAR),
         Exercise("weak-drive", "With the worst-case margin, the drive delivers only 80 % of "
