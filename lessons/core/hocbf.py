@@ -89,7 +89,8 @@ def infeasible_polygons(p_min: float, p_max: float, v_min: float, v_max: float,
                         u_min: float, u_max: float, alpha1: float, alpha2: float
                         ) -> list[np.ndarray]:
     """The states inside both ψ₁ >= 0 where a wall's bounded HOCBF row admits no input
-    (``infeasible_upper`` and its mirror image), as convex polygons in (p, v)."""
+    (``infeasible_upper`` and its mirror image), as convex polygons in (p, v). This is the
+    continuous condition's region; the discrete row (over one held period T) differs by O(T)."""
     safe = safe_polygon(p_min, p_max, v_min, v_max, alpha1)
     s = alpha1 + alpha2
     k = alpha1 * alpha2
