@@ -13,6 +13,8 @@ import lessons
 from tests.test_ui import make_session, run_frames  # noqa: F401 - the fixture
 from tests.waiting import wait_until
 
+assert make_session and run_frames  # fixtures, used by name
+
 
 def _boot(query: str) -> str:
     return json.dumps({"kind": "boot", "query": query, "width": 1200, "height": 800})
