@@ -57,3 +57,11 @@ def test_live_qp_header_names_the_condition_its_rows_enforce(condition):
         assert "held step" in page and "ref. [10]" in page and "L<sub>f</sub>h" not in page
     else:
         assert "L<sub>f</sub>h = ∂h/∂x·f(x)" in page and "held step" not in page
+
+
+def test_the_summary_words_its_metrics():
+    lesson = get_lesson("phase-plane")()
+    lesson.run()
+    page = metrics_html(lesson.metrics())
+    assert "input jumps per second" in page and "u_variation_per_s" not in page
+    assert "closest to p_m [m]" in page

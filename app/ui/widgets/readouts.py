@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from lessons.core.barriers import Row
+from lessons.core.metric_names import words
 from lessons.core.safety_filter import (
     BAD,
     INFEASIBLE,
@@ -210,10 +211,10 @@ def metrics_html(metrics: Mapping[str, float], stale: bool = False) -> str:
 
 def _metric_item(name: str, value: float) -> tuple[str, str]:
     """A metric as shown: the lesson's verdict (``within_tolerance``, from its Tolerance) in
-    words, every other metric by its name and number."""
+    words, every other metric by its words (``metric_names``) and number."""
     if name == "within_tolerance":
         return "verdict (the lesson's tolerance)", "holds" if value else "violated"
-    return name, num(float(value))
+    return words(name), num(float(value))
 
 
 def legend_html(entries: Sequence[tuple[str, tuple[int, int, int]]]) -> str:
