@@ -426,3 +426,16 @@ def test_a_tab_starts_playing_once_its_page_has_rendered(open_app):
     started = lambda: page.locator(".cbf-state").first.get_attribute("data-started")  # noqa: E731
     _wait(lambda: started() == str(opened), what="data-started to reach the page")
     assert "lesson=disk-2d" in page.url
+
+
+def test_vector_boxes_show_their_whole_value_at_800_px(open_app):
+    """At 800 px the three boxes of a vector parameter are ~36 px wide: "0.55" used to show as
+    "0." behind the stepper arrows."""
+    page, _session = open_app("puma-wrist", width=800, height=900)
+    page.wait_for_selector(".cbf-text", state="attached", timeout=60_000)
+    cut = page.evaluate("""() => [...document.querySelectorAll(
+        '.mantine-Flex-root > .mantine-NumberInput-root input')]
+        .filter(i => i.getBoundingClientRect().width > 0)
+        .map(i => [i.value, i.scrollWidth > i.clientWidth])""")
+    assert any(value == "0.55" for value, _ in cut), cut  # the obstacle's y and z
+    assert not [value for value, clipped in cut if clipped], cut

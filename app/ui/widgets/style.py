@@ -81,6 +81,11 @@ math[display="inline"] { font-size: 1.04em; }
 .cbf-aux { display: none !important; }
 .cbf-hint { font-size: 0.76em; color: #868e96; padding: 0 0.6em 0.4em; }
 .cbf-tex { font-size: 0.85em; }
+/* Vector parameters (2 or 3 numbers in a row): no stepper arrows and tight padding, so a
+   narrow panel shows "0.55", not "0." (the arrows took 1.75em of a 36 px box at 800 px). */
+.mantine-Flex-root > .mantine-NumberInput-root .mantine-NumberInput-section { display: none; }
+.mantine-Flex-root > .mantine-NumberInput-root .mantine-NumberInput-input {
+  padding-left: 0.25em !important; padding-right: 0.3em !important; }
 </style>
 """
 
