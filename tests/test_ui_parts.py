@@ -235,3 +235,13 @@ def test_graph_poser_and_joint_poser_put_the_frames_in_the_same_place(server):
     finally:
         for v in views:
             v.remove()
+
+
+def test_a_dragged_position_is_kept_to_a_tenth_of_a_millimetre():
+    """Values written by a drag go into the page's link: 1.2346, not 1.2345678901234567."""
+    from app.ui.scene.drag import drag_changes
+    from lessons.disk_2d import Disk2D
+
+    params = {p.name: p for p in Disk2D.PARAMS}
+    out = drag_changes("obstacle", np.array([1.2345678901234567, -0.98765432109, 0.0]), params)
+    assert out == {"obstacle": (1.2346, -0.9877)}

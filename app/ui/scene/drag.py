@@ -29,10 +29,14 @@ QUIET_AFTER_DRAG_S = 0.4  # how long after the last user event the gizmo is left
 _FREE: Limits = ((-1000.0, 1000.0), (-1000.0, 1000.0), (-1000.0, 1000.0))
 
 
+DRAG_DECIMALS = 4  # a dragged position is kept to 0.1 mm: a link then reads 1.2346, not
+# 1.2345678901234567 (the mouse is not that precise, and the value goes into the page's URL)
+
+
 def _clamp(x: float, p: Param) -> float:
     lo = -np.inf if p.min is None else p.min
     hi = np.inf if p.max is None else p.max
-    return float(min(max(x, lo), hi))
+    return float(min(max(round(x, DRAG_DECIMALS), lo), hi))
 
 
 def drag_changes(spec: DragSpec, position: np.ndarray,
