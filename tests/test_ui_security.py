@@ -13,6 +13,7 @@ import websockets
 from app.ui.server import build_server, gate_of, sessions_of, stop_server
 from bench.viser_client import SUBPROTOCOL, ViserTab
 from lessons.human_replay import HumanReplay
+from tests.waiting import wait_until
 
 
 @pytest.fixture
@@ -52,16 +53,14 @@ def test_a_server_path_as_recording_reads_nothing(server):
             await tab.set(label, path)
         # read the session while the tab is connected: a closed tab's session is gone
         session = await asyncio.to_thread(sessions_of(s).wait_for_one, 30.0)
-        deadline = time.monotonic() + 15.0  # typed text is applied after a pause in typing
-        while True:
-            with session.lock:
-                seen = (session.lesson.id, session.lesson.p["recording"],
-                        list(session.notifier.notifications))
-            if any("not a known recording" in f"{t} {b}" for t, b in seen[2]):
-                break
-            if time.monotonic() > deadline:
-                break  # the assertions below say what is missing
-            await asyncio.sleep(0.1)
+        # the recording control is a dropdown: a value that is none of its options never
+        # reaches the session (``app.web.wire`` and ``app.ui.client_edits``)
+        await asyncio.to_thread(wait_until, lambda: gate_of(s).wire.dropped[
+            "a GuiUpdateMessage its element does not accept"] >= 4, 15.0,
+            "the four paths to be dropped")
+        with session.lock:
+            seen = (session.lesson.id, session.lesson.p["recording"],
+                    list(session.notifier.notifications))
         await tab.close()
         return tab, seen
 
@@ -70,5 +69,7 @@ def test_a_server_path_as_recording_reads_nothing(server):
     assert recording == "box_carry.csv"  # the run kept its recording
     said = " ".join(str(n) for n in tab.notifications) + " ".join(
         f"{t} {b}" for t, b in notes)
-    assert "not a known recording" in said
     assert "root:" not in said and "PATH=" not in said and "HOME=" not in said
+    # the session itself refuses a path the same way, should one get past the wire
+    with pytest.raises(Exception, match="not a known recording"):
+        HumanReplay(recording="/etc/passwd")
