@@ -26,14 +26,18 @@ from .model import (
 TOLERANCE = EnergyCBF.tolerance
 
 
-def _wrist_gap(prediction: str) -> Outcome:
-    lesson = PumaWrist(gamma=50.0)
+def _gap_at(gamma: float) -> float:
+    lesson = PumaWrist(gamma=gamma)
     lesson.run()
-    gap = lesson.metrics()["gap_min_mm"]
+    return lesson.metrics()["gap_min_mm"]
+
+
+def _wrist_gap(prediction: str) -> Outcome:
+    gap, article = _gap_at(50.0), _gap_at(5.0)
     return choice(prediction, band(gap),
                   f"At γ = 50 the smallest gap between the spheres is {gap:.3g} mm (at γ = 5 "
-                  "it is 3.2 mm): the filter lets the wrist approach faster, and the gap decays "
-                  "like e^(−γt) once the barrier row is active.",
+                  f"it is {article:.2g} mm): the filter lets the wrist approach faster, and "
+                  "while the barrier row is active h itself decays like e^(−γt).",
                   band_margin(gap, "smallest gap at γ = 50 [mm]"))
 
 
