@@ -8,7 +8,8 @@ same renderer the UI uses and a pause is recorded. A teacher can post the file; 
 browser with no server and fetches nothing.
 
 The UI's "Export replay" button and ``cbf-lab export`` both call ``replay_html``; runs are
-deterministic, so re-running the lesson gives exactly the run the tab showed.
+deterministic, so re-running the lesson gives exactly the run the tab showed. The lesson's
+plots of the whole run are inlined beside the replay as static SVG (``export_plots.py``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from lessons.core.lesson import Lesson
 from lessons.core.scene import BLACK, Label, Scene
 from lessons.version import VERSION
 
+from .export_plots import plots_panel
 from .jobs import LessonRef
 from .runs import show_value
 from .ui.scene.backdrop import Backdrop
@@ -91,6 +93,8 @@ def replay_html(cls: type[Lesson], values: Mapping[str, Any], fps: float = 20.0,
             recorder.insert_sleep(float(t) - previous)
             previous = float(t)
         page = recorder.as_html()
+        # the plots show what the frames showed: the run up to the last frame
+        page = page.replace("</body>", plots_panel(lesson) + "</body>", 1)
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()

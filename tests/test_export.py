@@ -34,6 +34,9 @@ def test_the_cli_writes_a_replay(tmp_path, capsys):
     assert main(["export", "disk-2d", "--set", "duration=1", "--out", str(out)]) == 0
     page = out.read_text()
     assert "__VISER_EMBED_DATA__" in page and "<title>CBF Lab · 2 · 2D disk" in page
+    # the lesson's plots ride along as inline SVG (the scene serializer records no GUI)
+    assert page.count('<div class="cbf-replay-plot"><svg') == len(Disk2D.plots)
+    assert "Plots of the run, 0 to 1 s" in page
     assert "no server needed" in capsys.readouterr().err
     assert main(["export", "disk-2d", "--set", "gamma=-1", "--out", str(out)]) == 2
 
@@ -58,6 +61,9 @@ def test_a_replay_opens_offline_and_moves(tmp_path):
         page.route("**/*", route)
         page.goto(path.as_uri())
         page.wait_for_selector("canvas", timeout=30_000)
+        panel = page.locator("details.cbf-replay-plots")
+        panel.wait_for(state="visible", timeout=10_000)  # the plots, over the replay
+        assert page.locator("details.cbf-replay-plots svg").count() == len(Disk2D.plots)
         time.sleep(1.0)
         first = page.screenshot()
         time.sleep(1.5)
