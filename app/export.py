@@ -9,7 +9,7 @@ browser with no server and fetches nothing.
 
 The UI's "Export replay" button and ``cbf-lab export`` both call ``replay_html``; runs are
 deterministic, so re-running the lesson gives exactly the run the tab showed. The lesson's
-plots of the whole run are inlined beside the replay as static SVG (``export_plots.py``).
+plots, up to the last frame, are inlined beside the replay as static SVG (``export_plots.py``).
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
-"""The lesson's plots for an exported replay, as static SVG drawn once from the whole run.
+"""The lesson's plots for an exported replay, as static SVG drawn once from its run.
 
 Why: viser's scene serializer records scene messages only, so a replay showed the 3-D view
 without the h, gap and input curves a tab shows beside it. The run is deterministic and over
 by the time the page is written, so each of the lesson's ``Plot``s is drawn once with
-matplotlib over the whole run (symmetric-log or log axes as the tab's) and inlined in a
-collapsible panel over the replay. The page still fetches nothing.
+matplotlib over the run up to the last frame (symmetric-log or log axes as the tab's) and
+inlined in a collapsible panel over the replay. The page still fetches nothing.
 """
 
 from __future__ import annotations
