@@ -48,7 +48,8 @@ def test_an_exercise_checked_right_then_wrong_and_the_progress_kept_and_reset(ma
     wait_until(lambda: s.study.progress.get("disk-2d", "form") is not None, 90, "the answer")
     assert "Right" in panel.results["form"].content and "closest distance" in \
         panel.results["form"].content
-    assert 'data-right="1" data-total="2"' in panel.summary.content
+    total = len(GUIDES["disk-2d"].exercises)
+    assert f'data-right="1" data-total="{total}"' in panel.summary.content
 
     assert s.check_exercise("form", wrong)
     wait_until(lambda: s.study.progress.get("disk-2d", "form")[0] == wrong, 90, "the new answer")
