@@ -4,11 +4,11 @@ interactive work.
 The pool (``app.jobs``) is first come, first served. A 64-value sweep submitted at once would
 hold every worker until its last point, so a 0.1 s run asked meanwhile waited minutes and the
 UI's comparison runs queued behind it. So batch work goes through a ``FairQueue``: each batch
-(an ``owner``: one API sweep, one tab's sweep) queues its points here, the queue hands the pool
-at most ``share`` of them at a time (one worker fewer than the pool has, so interactive jobs,
-submitted straight to the pool, always find one free), and it takes them from the owners in
-turn (round robin), so two sweeps progress alike. A point cancelled before it was handed on
-(its client left) never runs.
+(an ``owner``: one API sweep, one tab's sweep, one upload) queues its jobs here, the queue
+hands the pool at most ``share`` of them at a time (one worker fewer than the pool has, so
+interactive jobs, submitted straight to the pool, always find one free), and it takes them from
+the owners in turn (the owner with the fewest started first), so two sweeps progress alike.
+A job cancelled before it was handed on (its client left) never runs.
 """
 
 from __future__ import annotations
@@ -16,23 +16,32 @@ from __future__ import annotations
 import contextlib
 import threading
 import weakref
-from collections import OrderedDict, deque
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, InvalidStateError
+from dataclasses import dataclass, field
 from typing import Any
 
 Submit = Callable[..., Future]
 _Job = tuple[Future, Callable[..., Any], tuple[Any, ...], dict[str, Any]]
 
 
+@dataclass
+class _Owner:
+    jobs: deque[_Job] = field(default_factory=deque)
+    started: int = 0  # jobs handed to the pool so far
+    running: int = 0
+
+
 class FairQueue:
-    """Batch jobs of several owners onto ``submit``, ``share`` at a time, owners in turn."""
+    """Batch jobs of several owners onto ``submit``, ``share`` at a time, owners in turn: the
+    next job is the oldest of the owner that has had the fewest started."""
 
     def __init__(self, submit: Submit, share: int) -> None:
         self.submit_now = submit
         self.share = max(1, share)
         self.running = 0
-        self._owners: OrderedDict[object, deque[_Job]] = OrderedDict()
+        self._owners: dict[object, _Owner] = {}
         self._lock = threading.Lock()
 
     def submit(self, owner: object, fn: Callable[..., Any], *args: Any, **kwargs: Any
@@ -40,44 +49,56 @@ class FairQueue:
         """A future of ``fn(*args)``, run when the owner's turn comes; cancel it to drop it."""
         mine: Future = Future()
         with self._lock:
-            self._owners.setdefault(owner, deque()).append((mine, fn, args, kwargs))
+            self._owners.setdefault(owner, _Owner()).jobs.append((mine, fn, args, kwargs))
         self._pump()
         return mine
 
     @property
     def waiting(self) -> int:
         with self._lock:
-            return sum(len(q) for q in self._owners.values())
+            return sum(len(o.jobs) for o in self._owners.values())
 
-    def _take(self) -> _Job | None:
-        """The next job of the next owner in turn, or None (nothing waits, or no room)."""
+    def _take(self) -> tuple[object, _Job] | None:
+        """The next job in turn, or None (nothing waits, or no room)."""
         with self._lock:
-            while self.running < self.share and self._owners:
-                owner, queue = next(iter(self._owners.items()))
-                job = queue.popleft()
-                if queue:
-                    self._owners.move_to_end(owner)  # the next owner's turn
-                else:
-                    del self._owners[owner]
+            while self.running < self.share:
+                ready = [(o.started, i, key) for i, (key, o) in enumerate(self._owners.items())
+                         if o.jobs]
+                if not ready:
+                    return None
+                key = min(ready)[2]
+                owner = self._owners[key]
+                job = owner.jobs.popleft()
                 if job[0].set_running_or_notify_cancel():
+                    owner.started += 1
+                    owner.running += 1
                     self.running += 1
-                    return job
+                    return key, job
+                self._forget_if_done(key)
             return None
 
+    def _forget_if_done(self, key: object) -> None:
+        owner = self._owners.get(key)
+        if owner is not None and not owner.jobs and owner.running == 0:
+            del self._owners[key]
+
     def _pump(self) -> None:
-        while (job := self._take()) is not None:
-            mine, fn, args, kwargs = job
+        while (taken := self._take()) is not None:
+            key, (mine, fn, args, kwargs) = taken
             try:
                 inner = self.submit_now(fn, *args, **kwargs)
             except BaseException as exc:  # the pool is shutting down
-                self._finished(mine, None, exc)
+                self._finished(key, mine, None, exc)
                 continue
-            inner.add_done_callback(lambda f, mine=mine: self._finished(mine, f, None))
+            inner.add_done_callback(
+                lambda f, key=key, mine=mine: self._finished(key, mine, f, None))
 
-    def _finished(self, mine: Future, inner: Future | None, error: BaseException | None
-                  ) -> None:
+    def _finished(self, key: object, mine: Future, inner: Future | None,
+                  error: BaseException | None) -> None:
         with self._lock:
             self.running -= 1
+            self._owners[key].running -= 1
+            self._forget_if_done(key)
         with contextlib.suppress(InvalidStateError):
             if error is not None:
                 mine.set_exception(error)
