@@ -46,8 +46,6 @@ from . import wire
 from .class_password import LOGIN_PATH, ClassPassword, login_page
 from .origins import OriginPolicy, tell_refused
 
-log = logging.getLogger("cbf_lab.gate")
-
 PREFIX = "/cbf-lab/"
 STATIC = {"app.js": "application/javascript; charset=utf-8",
           "app.css": "text/css; charset=utf-8"}
