@@ -27,6 +27,7 @@ from lessons.core.lesson import Lesson
 
 from ..runs import show_value
 from .arms import draw_fig6, draw_fig7, draw_fig8, draw_fig9, draw_fig13, draw_fig14
+from .beyond import draw_deadlock, draw_robust_price
 from .common import DPI, FigureSpec, Runs
 from .planar import draw_fig3, draw_fig4, draw_fig5
 
@@ -53,6 +54,14 @@ FIGURES: tuple[FigureSpec, ...] = (
     FigureSpec(14, "human-replay", "fig14_replay_paths", "End-effector trajectories for several "
                "γ: commanded solid, actual dashed, nominal black, obstacle light-blue dotted.",
                draw_fig14, size=(7.2, 6.4)),
+    FigureSpec(0, "many-obstacles", "lesson07_deadlock", "Several disks: the CBF-QP stops the "
+               "robot in the notch between two disks (a boundary equilibrium); rotating u_des "
+               "by θ = 45° lets it reach the target.", draw_deadlock,
+               beyond="Lesson 7 · deadlock and its remedy"),
+    FigureSpec(0, "robust-margins", "lesson08_robust_price", "A constant push at the bound "
+               "d_max toward the wall: the nominal CBF goes through it, the worst-case and "
+               "ISSf margins keep it clear; the price is the distance kept.", draw_robust_price,
+               beyond="Lesson 8 · disturbance and robust margins"),
 )
 
 
@@ -95,7 +104,7 @@ def render(spec: FigureSpec, runs: Runs, out: Path) -> Entry:
     note = spec.draw(fig, runs)
     png, svg = (out / name for name in spec.files)
     fig.savefig(png, dpi=DPI, format="png", metadata={"Software": None})
-    title = f"Figure {spec.number}: {spec.caption}"
+    title = f"{spec.name}: {spec.caption}"
     fig.savefig(svg, format="svg", metadata={"Date": None, "Title": title})
     commands = list(dict.fromkeys(_command(lid, v) for lid, v in runs.used))
     return Entry(spec, note, commands, time.perf_counter() - t0)
@@ -110,7 +119,7 @@ def generate(out: Path | str = "figures",
     out.mkdir(parents=True, exist_ok=True)
     report, runs = Report(), Runs()
     for n, spec in enumerate(FIGURES, 1):
-        label = f"Figure {spec.number}"
+        label = spec.name
         if progress is not None:
             progress(n, len(FIGURES), f"{label} ({spec.lesson})")
         if spec.lesson not in REGISTRY:
@@ -149,9 +158,9 @@ def index_html(report: Report) -> str:
         w, h = e.spec.pixels
         cmds = "<br>".join(f"<code>{esc(c)}</code>" for c in e.commands)
         parts.append(
-            f'<figure id="fig{e.spec.number}"><a href="{svg}"><img src="{png}" width="{w}" '
-            f'height="{h}" alt="Figure {e.spec.number}"></a><figcaption><b>Figure '
-            f"{e.spec.number}.</b> {esc(e.spec.caption)} {esc(e.note)}<br>"
+            f'<figure id="{e.spec.anchor}"><a href="{svg}"><img src="{png}" width="{w}" '
+            f'height="{h}" alt="{esc(e.spec.name)}"></a><figcaption><b>'
+            f"{esc(e.spec.name)}.</b> {esc(e.spec.caption)} {esc(e.note)}<br>"
             f'<a href="{png}">PNG</a> · <a href="{svg}">SVG</a> · lesson '
             f"<code>{esc(e.spec.lesson)}</code><br>{cmds}</figcaption></figure>")
     if report.skipped:

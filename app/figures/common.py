@@ -55,7 +55,8 @@ Draw = Callable[[Figure, Runs], str]
 
 @dataclass(frozen=True)
 class FigureSpec:
-    """One article figure: which lesson draws it, how, and its caption."""
+    """One figure: which lesson draws it, how, and its caption; the article's number, or for
+    lessons beyond the article (``beyond``) a name of its own."""
 
     number: int
     lesson: str
@@ -63,6 +64,16 @@ class FigureSpec:
     caption: str
     draw: Draw
     size: tuple[float, float] = SIZE
+    beyond: str = ""  # for a lesson past the article: the figure's own name, not a number
+
+    @property
+    def name(self) -> str:
+        """"Figure 8" for the article's figures, "Lesson 7 · deadlock" for the others."""
+        return self.beyond or f"Figure {self.number}"
+
+    @property
+    def anchor(self) -> str:
+        return f"fig{self.number}" if not self.beyond else self.stem
 
     @property
     def pixels(self) -> tuple[int, int]:

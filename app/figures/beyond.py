@@ -1,0 +1,69 @@
+"""Figures of the lessons beyond the article: several obstacles and deadlock (lesson 7),
+disturbances and robust margins (lesson 8). Drawn from the lessons' own runs, like the
+article's figures."""
+
+from __future__ import annotations
+
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from lessons.core.scene import BLACK, GREEN, RED
+
+from .common import Runs, finish, mm, palette, rgb
+
+REMEDY_DEG = 45.0
+D_MAX = (0.5, 1.0, 2.0)
+MARGINS = ("none", "worst-case", "issf")
+
+
+def draw_deadlock(fig: Figure, runs: Runs) -> str:
+    """Lesson 7: the default run stops in the notch; the rotated nominal law gets through."""
+    ax = fig.add_subplot()
+    stuck = runs.get("many-obstacles")
+    p = stuck.p
+    centres = [p[f"obstacle_{i}"] for i in range(1, p["count"] + 1)]
+    for i, (c, r) in enumerate(zip(centres, p["radii"], strict=False)):
+        ax.add_patch(Circle(c, r, color=rgb(RED), alpha=0.75,
+                            label="obstacles" if i == 0 else None))
+    notes = []
+    for i, (swirl, name) in enumerate(((0.0, "CBF-QP"), (REMEDY_DEG, f"θ = {REMEDY_DEG:g}°"))):
+        lesson = runs.get("many-obstacles", swirl=swirl) if swirl else stuck
+        h, m = lesson.history, lesson.metrics()
+        ending = "stuck" if m["stuck"] else ("reaches the target" if m["reached"] else "ends")
+        ax.plot(h["x"], h["y"], color=palette(i), lw=1.8, label=f"{name}: {ending}")
+        notes.append(f"{name}: {ending}, {m['final_error']:.3g} m from the target, closest "
+                     f"surface gap {mm(m['gap_min_mm'] / 1e3)}")
+    ax.plot(*p["x0"], "s", color=rgb(BLACK), ms=5, label="start")
+    ax.plot(*p["target"], "*", color=rgb(GREEN), ms=14, mec=rgb(BLACK), label="target")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    finish(ax, "Lesson 7 · a boundary equilibrium between two disks, and a remedy",
+           loc="lower left", fontsize=8)
+    return "; ".join(notes) + "."
+
+
+def draw_robust_price(fig: Figure, runs: Runs) -> str:
+    """Lesson 8: h over time at d_max = 1 m/s² for each margin, and h_min over d_max."""
+    over_time, price = fig.subplots(1, 2)
+    for i, margin in enumerate(MARGINS):
+        h = runs.get("robust-margins", margin=margin, d_max=1.0).history
+        over_time.plot(h["t"], h["h"], color=palette(i), lw=1.6, label=margin)
+        lows = [runs.get("robust-margins", margin=margin, d_max=d).metrics()["h_min"]
+                for d in D_MAX]
+        price.plot(D_MAX, lows, "o-", color=palette(i), lw=1.6, label=margin)
+    for ax in (over_time, price):
+        ax.axhline(0.0, color=rgb(BLACK), lw=1)
+        ax.set_yscale("symlog", linthresh=1e-4)
+    over_time.set_xlabel("time t [s]")
+    over_time.set_ylabel("h = p_M − p − braking distance [m]")
+    price.set_xlabel("disturbance bound d_max [m/s²] (pushing at the bound)")
+    price.set_ylabel("smallest h [m]")
+    finish(over_time, "h(t) at d_max = 1 m/s²", fontsize=8)
+    finish(price, "the price: smallest h over the bound", fontsize=8)
+    fig.suptitle("Lesson 8 · a bounded push, without and with robust margins")
+    nominal = runs.get("robust-margins", margin="none", d_max=1.0).metrics()
+    worst = runs.get("robust-margins", margin="worst-case", d_max=1.0).metrics()
+    return (f"At d_max = 1 m/s² the nominal CBF overshoots the wall by "
+            f"{nominal['overshoot_mm']:.3g} mm; with the worst-case margin the smallest h is "
+            f"{worst['h_min']:.2g} m.")
