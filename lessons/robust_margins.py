@@ -23,7 +23,7 @@ from .core.barriers import Distance, Row, UpperPositionBraking
 from .core.conditions import CONDITIONS, CONTINUOUS, Condition
 from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
-from .core.params import Param, ParamError
+from .core.params import Param, ParamError, whole_steps
 from .core.robust import KINDS, MARGINS, WORST_CASE, Disturbance, RobustMargin
 from .core.safety_filter import BAD, SafetyFilter
 from .core.systems import DoubleIntegrator, SingleIntegrator
@@ -120,11 +120,8 @@ class RobustMargins(Lesson):
 
     # -- setup --------------------------------------------------------------------------------
     def _ticks(self, name: str) -> int:
-        n = self.p[name] / self.p["dt"]
-        if abs(n - round(n)) > 1e-6:
-            raise ParamError(name, f"{self.p[name]:g} s is not a multiple of dt = "
-                             f"{self.p['dt']:g} s")
-        return round(n)
+        """A period or delay in simulation steps; it must be a whole number of them."""
+        return whole_steps(self.p, name)
 
     @property
     def cart(self) -> bool:

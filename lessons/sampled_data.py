@@ -27,7 +27,7 @@ from .core.barriers import Row, UpperPositionBraking
 from .core.conditions import CONDITIONS, CONTINUOUS, Condition
 from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
-from .core.params import Param, ParamError
+from .core.params import Param, whole_steps
 from .core.safety_filter import BAD, SafetyFilter
 from .core.systems import DoubleIntegrator
 from .core.verdict import Tolerance
@@ -142,11 +142,7 @@ class SampledData(Lesson):
     # -- setup ------------------------------------------------------------------------------
     def _ticks(self, name: str) -> int:
         """A period or delay in simulation steps; it must be a whole number of them."""
-        n = self.p[name] / self.p["dt"]
-        if abs(n - round(n)) > 1e-6:
-            raise ParamError(name, f"{self.p[name]:g} s is not a multiple of dt = "
-                             f"{self.p['dt']:g} s")
-        return round(n)
+        return whole_steps(self.p, name)
 
     def _setup(self) -> None:
         self.system = DoubleIntegrator()

@@ -7,9 +7,9 @@ from __future__ import annotations
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from lessons.core.scene import BLACK, GREEN, RED
+from lessons.core.scene import BLACK, RED
 
-from .common import Runs, finish, mm, palette, rgb
+from .common import Runs, finish, mm, palette, plane, rgb
 
 REMEDY_DEG = 45.0
 D_MAX = (0.5, 1.0, 2.0)
@@ -33,11 +33,7 @@ def draw_deadlock(fig: Figure, runs: Runs) -> str:
         ax.plot(h["x"], h["y"], color=palette(i), lw=1.8, label=f"{name}: {ending}")
         notes.append(f"{name}: {ending}, {m['final_error']:.3g} m from the target, closest "
                      f"surface gap {mm(m['gap_min_mm'] / 1e3)}")
-    ax.plot(*p["x0"], "s", color=rgb(BLACK), ms=5, label="start")
-    ax.plot(*p["target"], "*", color=rgb(GREEN), ms=14, mec=rgb(BLACK), label="target")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    plane(ax, p["x0"], p["target"])
     finish(ax, "Lesson 7 · a boundary equilibrium between two disks, and a remedy",
            loc="lower left", fontsize=8)
     return "; ".join(notes) + "."

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from lessons import REGISTRY
 from lessons.core.lesson import Lesson
-from lessons.core.scene import BLACK, PALETTE
+from lessons.core.scene import BLACK, GREEN, PALETTE
 
 from ..runs import run_lesson
 
@@ -116,6 +116,15 @@ def zoom(ax: Any, bounds: list[float], xlim: tuple[float, float],
     ins.tick_params(labelsize=7)
     ins.set_title("zoom", fontsize=7, pad=2)
     ax.indicate_inset_zoom(ins, edgecolor="0.45")
+
+
+def plane(ax: Any, start: Any, target: Any) -> None:
+    """A plane robot's start and target, equal axes in metres (Figure 4, lesson 7)."""
+    ax.plot(*start, "s", color=rgb(BLACK), ms=5, label="start")
+    ax.plot(*target, "*", color=rgb(GREEN), ms=14, mec=rgb(BLACK), label="target")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
 
 
 def mm(x: float) -> str:

@@ -7,7 +7,7 @@ from matplotlib.patches import Circle
 
 from lessons.core.scene import BLACK, GREEN, RED
 
-from .common import Runs, compare_values, finish, mm, palette, rgb
+from .common import Runs, compare_values, finish, mm, palette, plane, rgb
 
 
 # -- Figure 3: phase plane ------------------------------------------------------------------------
@@ -54,11 +54,7 @@ def draw_fig4(fig: Figure, runs: Runs) -> str:
         h = lesson.history
         ax.plot(h["x"], h["y"], color=palette(i), lw=1.8, label=f"γ = {g:g} s⁻¹")
         notes.append(f"γ = {g:g}: closest surface distance {mm(lesson.metrics()['dist_min'])}")
-    ax.plot(*p["x0"], "s", color=rgb(BLACK), ms=5, label="start")
-    ax.plot(*p["target"], "*", color=rgb(GREEN), ms=14, mec=rgb(BLACK), label="target")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    plane(ax, p["x0"], p["target"])
     finish(ax, "Figure 4 · 2D single integrator avoiding a disk, several γ",
             loc="lower right", fontsize=8)
     return "; ".join(notes) + "."

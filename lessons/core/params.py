@@ -237,3 +237,13 @@ class ParamSet:
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
+
+
+def whole_steps(values: Mapping[str, Any], name: str, step: str = "dt") -> int:
+    """A period or delay ``values[name]`` in simulation steps of ``values[step]``; a lesson
+    that holds commands over whole steps refuses one that is not a whole number of them."""
+    n = values[name] / values[step]
+    if abs(n - round(n)) > 1e-6:
+        raise ParamError(name, f"{values[name]:g} s is not a multiple of {step} = "
+                         f"{values[step]:g} s")
+    return round(n)
