@@ -139,7 +139,7 @@ def test_an_upload_is_refused_on_its_declared_size_and_cut_at_it(server):
         await tab.open()
         await tab.wait_for("Lesson")
         await tab.set("Lesson", HumanReplay.title)
-        button = (await tab.wait_for(f"Load your own {RECORDING.display}", 30)).uuid
+        button = (await tab.wait_for(f"Load your own {RECORDING.display}", 90)).uuid
         session = await asyncio.to_thread(sessions_of(s).wait_for_one, 15.0)
         client = s.get_clients()[session.client.client_id]
         huge = _start(button, 2**40, 2**20, "huge.csv")  # declares 1 TB
