@@ -678,8 +678,10 @@ def test_malformed_upload_is_refused_and_the_run_keeps_its_recording(make_sessio
     assert s.upload("recording", "my walk.csv", RECORDING.read_bytes())
     ref = s.lesson.p["recording"]
     assert ref.startswith("upload-") and s.lesson.k == 0  # restarted with the new recording
-    assert s.panels.controls["recording"].handle.value == ref
-    assert ref in s.panels.controls["recording"].handle.options
+    # shown by the user's file name; the storage reference stays on the server
+    assert s.panels.controls["recording"].handle.value == "my walk.csv"
+    assert s.panels.controls["recording"].handle.options[-1] == "my walk.csv"
+    assert not any(o.startswith("upload-") for o in s.panels.controls["recording"].handle.options)
     s.close()
 
 

@@ -5,15 +5,21 @@ An uploaded recording is checked for size and encoding here, then validated line
 stored by content (``lessons.recordings.register``), and the lesson gets its reference: the
 browser never names a file on the server, and a refusal quotes only the user's own file. The
 store is shared with the API and the worker processes, and expires unused uploads itself.
-``TabFiles`` is a tab's files collaborator. "Export replay" sends the whole run as one
-self-contained HTML file (``app.export``), built in a worker process: a few seconds of work
-that must not stall the tab.
+An upload is shown by the name the user gave it (``display_name``: the last path component,
+no control characters, at most ``MAX_SHOWN`` characters), never by its storage id: the
+dropdown of the recording parameter lists that name and maps it back to the reference
+(``shown_as`` / ``upload_named``). ``TabFiles`` is a tab's files collaborator. "Export
+replay" sends the whole run as one self-contained HTML file (``app.export``), built in a
+worker process: a few seconds of work that must not stall the tab.
 """
 
 from __future__ import annotations
 
 import logging
 import re
+import threading
+import unicodedata
+from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import Future
 from pathlib import Path
@@ -34,6 +40,10 @@ log = logging.getLogger(__name__)
 MAX_UPLOAD_BYTES = recordings.MAX_UPLOAD_BYTES
 EXPORTS = ("CSV", "JSON")
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+MAX_SHOWN = 40  # characters of an uploaded file's name on screen
+UPLOADED = "uploaded recording"  # an upload whose name this process never saw (a link)
+MAX_NAMES = 512  # uploads whose names are remembered (the oldest are forgotten first)
+UPLOAD_PREFIX = "upload-"  # how lessons.recordings names a stored upload (never shown)
 Refused = Callable[[str], None]
 Apply = Callable[[dict[str, Any], Refused], bool]  # the session's apply(changes, on_refused)
 
@@ -46,6 +56,56 @@ def safe_name(name: str) -> str:
     """The last path component of a browser-given name, reduced to harmless characters."""
     base = _UNSAFE.sub("_", Path(name.replace("\\", "/")).name).strip("._")
     return base[:80] or "upload"
+
+
+def display_name(name: str) -> str:
+    """How an uploaded file is named on screen: the last component of what the browser sent
+    (either slash), without control or format characters (no line breaks, no bidi
+    overrides), spaces collapsed, cut to ``MAX_SHOWN`` characters with an ellipsis."""
+    base = name.replace("\\", "/").rsplit("/", 1)[-1]
+    kept = "".join(" " if ch.isspace() else ch for ch in base
+                   if unicodedata.category(ch)[0] != "C" or ch.isspace())
+    shown = " ".join(kept.split())
+    if len(shown) > MAX_SHOWN:
+        shown = shown[:MAX_SHOWN - 1].rstrip() + "…"
+    return shown or UPLOADED
+
+
+class _UploadNames:
+    """Reference -> the name shown for it, and back, for the uploads this process took.
+    Bounded: an old upload's name is forgotten and it is then shown as ``UPLOADED``."""
+
+    def __init__(self) -> None:
+        self._names: OrderedDict[str, str] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def remember(self, ref: str, filename: str) -> None:
+        with self._lock:
+            self._names[ref] = display_name(filename)
+            self._names.move_to_end(ref)
+            while len(self._names) > MAX_NAMES:
+                self._names.popitem(last=False)
+
+    def get(self, ref: str) -> str | None:
+        with self._lock:
+            return self._names.get(ref)
+
+
+_NAMES = _UploadNames()
+
+
+def shown_as(ref: str, taken: tuple[str, ...] = ()) -> str:
+    """The dropdown text of a recording value: a shipped recording as it is, an upload by its
+    file name (`` (uploaded)`` added when that is a shipped name in ``taken``)."""
+    if not ref.startswith(UPLOAD_PREFIX):
+        return ref
+    name = _NAMES.get(ref) or UPLOADED
+    return f"{name} (uploaded)" if name in taken else name
+
+
+def upload_named(text: str, ref: str, taken: tuple[str, ...] = ()) -> str:
+    """The value behind dropdown text ``text`` when ``ref`` is the upload on offer."""
+    return ref if ref and text == shown_as(ref, taken) else text
 
 
 def recording_ref(filename: str, content: bytes, limit: int = MAX_UPLOAD_BYTES) -> str:
@@ -61,7 +121,9 @@ def recording_ref(filename: str, content: bytes, limit: int = MAX_UPLOAD_BYTES) 
         text = content.decode("utf-8")
     except UnicodeDecodeError:
         raise UploadError(f"{name}: not a UTF-8 text file") from None
-    return recordings.register(text, source=name)
+    ref = recordings.register(text, source=name)
+    _NAMES.remember(ref, filename)
+    return ref
 
 
 class TabFiles:
@@ -86,7 +148,8 @@ class TabFiles:
             return False
         ok = apply({name: ref}, lambda msg: self._refuse(filename, msg))
         if ok:
-            self.notifier.notify(f"{filename} loaded", "The run restarted with it.")
+            self.notifier.notify(f"{display_name(filename)} loaded",
+                                 "The run restarted with it.")
         return ok
 
     def refuse_upload(self, filename: str, message: str) -> None:
@@ -94,6 +157,7 @@ class TabFiles:
         self._refuse(filename, message)
 
     def _refuse(self, filename: str, message: str) -> None:
+        filename = display_name(filename)
         self.notifier.refuse(f"{filename} refused", f"Could not use {filename}", message)
 
     def download(self, lesson: Lesson, kind: str) -> bool:

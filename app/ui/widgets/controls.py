@@ -17,6 +17,7 @@ import viser
 
 from lessons.core.params import Param
 
+from ..files import shown_as, upload_named
 from ..numeric import nice_step
 
 OnChange = Callable[[str, Any], None]
@@ -226,22 +227,37 @@ def build_control(gui: viser.GuiApi, param: Param, value: Any,
     elif kind == "choice":
         c._bind(gui.add_dropdown(label, param.choices, initial_value=value, hint=hint))
     else:  # a recording: the shipped ones, plus the current one if it was uploaded
-        c = _RecordingChoice(param, on_change)
-        c._bind(gui.add_dropdown(label, _recording_options(param, value),
-                                 initial_value=value or param.choices[0], hint=hint))
+        c = _RecordingChoice(param, on_change, value)
+        c._bind(gui.add_dropdown(label, c.options(), initial_value=c.text(), hint=hint),
+                c.value_of)
     return c
 
 
-def _recording_options(param: Param, value: str) -> tuple[str, ...]:
-    return tuple(param.choices) + ((value,) if value and value not in param.choices else ())
-
-
 class _RecordingChoice(Control):
-    """A dropdown of recordings; an upload adds its id as an option."""
+    """A dropdown of recordings; an upload adds an option named by its file name (its
+    storage reference stays on the server: ``files.shown_as``)."""
+
+    def __init__(self, param: Param, on_change: OnChange, value: str) -> None:
+        super().__init__(param, on_change)
+        self.upload = value if value and value not in param.choices else ""
+
+    def options(self) -> tuple[str, ...]:
+        extra = (shown_as(self.upload, self.param.choices),) if self.upload else ()
+        return tuple(self.param.choices) + extra
+
+    def text(self) -> str:
+        return shown_as(self.upload, self.param.choices) if self.upload else \
+            self.param.choices[0]
+
+    def value_of(self, text: Any) -> Any:
+        return upload_named(str(text), self.upload, self.param.choices)
 
     def _show(self, value: Any) -> None:
-        self.handle.options = _recording_options(self.param, value)
-        self.handle.value = value or self.param.choices[0]
+        if value and value not in self.param.choices:
+            self.upload = value
+        self.handle.options = self.options()
+        self.handle.value = shown_as(value, self.param.choices) if value else \
+            self.param.choices[0]
 
 
 def _vector(gui: Any, param: Param, value: Any, label: str, hint: str) -> Any:
