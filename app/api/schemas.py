@@ -34,7 +34,8 @@ def field_type(p: Param) -> Any:
         return Annotated[int, Field(**bounds), _checked(p)]
     if p.kind == "vector":
         item = Annotated[float, Field(**bounds)]
-        return Annotated[list[item], Field(min_length=p.size, max_length=p.size), _checked(p)]
+        lo, hi = p.sizes or (p.size, p.size)
+        return Annotated[list[item], Field(min_length=lo, max_length=hi), _checked(p)]
     if p.kind == "bool":
         return Annotated[bool, _checked(p)]
     if p.kind == "choice":

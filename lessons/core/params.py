@@ -10,13 +10,23 @@ import math
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 Kind = Literal["float", "int", "vector", "bool", "choice", "recording"]
 
 #: The id of content a user handed over (an uploaded recording): never a file name.
 UPLOAD_REF = re.compile(r"upload-[0-9a-f]{32}")
 _ECHO = 40  # at most this many characters of a refused value are quoted back
+
+
+class LocalFiles(Protocol):
+    """Files a command-line user named (trusted and local) that a choice accepts besides its
+    choices: ``register`` checks one and returns the value that now stands for it. Only the
+    command line registers; no face that serves clients does, so to them it stays a choice."""
+
+    def register(self, text: str) -> str: ...
+
+    def __contains__(self, value: object) -> bool: ...
 
 
 class ParamError(ValueError):
@@ -63,6 +73,10 @@ class Param:
     resets: bool = False
     step: float | None = None
     label: str = ""
+    # A vector whose length follows something else (one number per joint of the chosen
+    # robot): the lengths it may have; the lesson checks the one it needs.
+    sizes: tuple[int, int] | None = None
+    local: LocalFiles | None = None  # a choice: command-line files it also accepts
 
     def __post_init__(self) -> None:
         # The default must itself be valid, otherwise every fresh lesson would be broken.
@@ -74,7 +88,8 @@ class Param:
 
     def range_text(self) -> str:
         if self.kind == "choice":
-            return "one of " + ", ".join(self.choices)
+            files = " (or, on the command line, a local file)" if self.local else ""
+            return "one of " + ", ".join(self.choices) + files
         if self.kind == "bool":
             return "true or false"
         if self.kind == "recording":
@@ -82,7 +97,8 @@ class Param:
                     + ") or the id of an uploaded one (upload-…)")
         lo = "-inf" if self.min is None else f"{self.min:g}"
         hi = "inf" if self.max is None else f"{self.max:g}"
-        each = f"{self.size} numbers, each " if self.kind == "vector" else ""
+        count = f"{self.sizes[0]} to {self.sizes[1]}" if self.sizes else f"{self.size}"
+        each = f"{count} numbers, each " if self.kind == "vector" else ""
         unit = f" {self.unit}" if self.unit else ""
         return f"{each}in [{lo}, {hi}]{unit}"
 
@@ -124,8 +140,10 @@ class Param:
             except TypeError:
                 raise ParamError(self.name, f"{_shown(value)} is not a list of {self.size} "
                                  "numbers") from None
-            if len(items) != self.size:
-                raise ParamError(self.name, f"needs {self.size} numbers, got {len(items)}")
+            lo, hi = self.sizes or (self.size, self.size)
+            if not lo <= len(items) <= hi:
+                count = f"{lo} to {hi}" if lo != hi else f"{lo}"
+                raise ParamError(self.name, f"needs {count} numbers, got {len(items)}")
             return tuple(self._check_number(v, f"item {i + 1}: ") for i, v in enumerate(items))
         if self.kind == "bool":
             if isinstance(value, bool):
@@ -134,7 +152,8 @@ class Param:
                 return self.parse(value)
             raise ParamError(self.name, f"{_shown(value)} is not true or false")
         if self.kind == "choice":
-            if value not in self.choices:
+            if value not in self.choices and not (self.local is not None
+                                                   and value in self.local):
                 raise ParamError(self.name, f"{_shown(value)} is not allowed; {self.range_text()}")
             return value
         if self.kind == "recording":
@@ -187,6 +206,8 @@ class Param:
             out |= {"min": self.min, "max": self.max}
         if self.kind == "vector":
             out["size"] = self.size
+            if self.sizes:
+                out["sizes"] = list(self.sizes)
         if self.kind in ("choice", "recording"):
             out["choices"] = list(self.choices)
         if self.kind == "recording":
