@@ -198,7 +198,7 @@ class RobustMargins(Lesson):
     def row(self) -> tuple[Row, float]:
         """The filter's row at the state it believes in, with the margin; and that margin."""
         nominal = self.barrier.row(self.system, self.predicted(), self.condition)
-        return self.margin.apply(nominal), self.margin.of(nominal.lg_h)
+        return self.margin.apply(nominal), self.margin.of(nominal.lg)
 
     def _step(self) -> None:
         p = self.p

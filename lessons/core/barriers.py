@@ -26,16 +26,38 @@ from .conditions import ALPHA_LATEX, ALPHAS, CONDITIONS, Condition, class_k
 from .systems import ControlAffine, LinearSystem
 
 
-@dataclass(frozen=True)
 class Row:
     """One barrier's row at one state, kept for the live equation panel: the row is
-    lf_h + lg_h·u >= -alpha_h, with ḣ (continuous) or (h_{k+1} - h_k)/T (discrete) on the left."""
+    lf_h + lg_h·u >= -alpha_h, with ḣ (continuous) or (h_{k+1} - h_k)/T (discrete) on the left.
 
-    name: str
-    h: float
-    lf_h: float  # the part of the left side the input cannot change (∂h/∂x f(x) in eq. 2)
-    lg_h: np.ndarray  # the row a (∂h/∂x g(x) in eq. 2)
-    alpha_h: float
+    Built on the 1 kHz path, so it is a plain slotted object (a frozen dataclass's
+    ``__init__`` alone cost more than the arithmetic of a row) and its row ``a`` may be given
+    as plain floats: ``lg`` reads them, ``lg_h`` is the array, made when first asked for.
+    Treat it as read-only."""
+
+    __slots__ = ("name", "h", "lf_h", "alpha_h", "_lg", "_a")
+
+    def __init__(self, name: str, h: float, lf_h: float, lg_h: np.ndarray | Sequence[float],
+                 alpha_h: float) -> None:
+        self.name, self.h, self.lf_h, self.alpha_h = name, h, lf_h, alpha_h
+        if type(lg_h) is np.ndarray:
+            self._a, self._lg = lg_h, None
+        else:
+            self._a, self._lg = None, lg_h
+
+    @property
+    def lg_h(self) -> np.ndarray:
+        """The row a (∂h/∂x g(x) in eq. 2), as an array."""
+        if self._a is None:
+            self._a = np.array(self._lg, dtype=float)
+        return self._a
+
+    @property
+    def lg(self) -> list[float]:
+        """The row a as plain floats (what ``stack`` and the scalar checks read)."""
+        if self._lg is None:
+            self._lg = self._a.reshape(-1).tolist()
+        return self._lg
 
     @property
     def b(self) -> float:
@@ -43,6 +65,15 @@ class Row:
 
     def hdot(self, u: np.ndarray) -> float:
         return self.lf_h + float(self.lg_h @ u)
+
+    def with_alpha(self, alpha_h: float) -> Row:
+        """The same row with another right-hand side (a robust margin added to it)."""
+        return Row(self.name, self.h, self.lf_h, self._a if self._lg is None else self._lg,
+                   alpha_h)
+
+    def __repr__(self) -> str:
+        return (f"Row({self.name!r}, h={self.h!r}, lf_h={self.lf_h!r}, lg_h={self.lg!r}, "
+                f"alpha_h={self.alpha_h!r})")
 
 
 @dataclass(frozen=True)
@@ -70,15 +101,16 @@ class RowBlock:
 
 
 def stack(rows: Sequence[Row | RowBlock]) -> tuple[np.ndarray, np.ndarray]:
-    """The QP's A and b from rows and row blocks, in order."""
+    """The QP's A and b from rows and row blocks, in order: one array per matrix built from
+    the rows' plain floats."""
     if len(rows) == 1:  # the 1 kHz common case: no list building
         r = rows[0]
         if isinstance(r, RowBlock):
             return r.A, r.b
-        return r.lg_h.reshape(1, -1), np.array([r.b])
-    if all(isinstance(r, Row) for r in rows):
-        A = np.array([r.lg_h for r in rows], dtype=float).reshape(len(rows), -1)
-        return A, np.array([r.b for r in rows], dtype=float)
+        return np.array([r.lg], dtype=float), np.array([-r.alpha_h - r.lf_h])
+    if all(type(r) is Row for r in rows):
+        return (np.array([r.lg for r in rows], dtype=float).reshape(len(rows), -1),
+                np.array([-r.alpha_h - r.lf_h for r in rows]))
     parts = [(np.atleast_2d(r.lg_h), np.array([r.b])) if isinstance(r, Row) else (r.A, r.b)
              for r in rows]
     return np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts])
@@ -105,10 +137,21 @@ class Barrier:
     def gradient(self, x: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        """h and ∂h/∂x at x as plain floats, for the 1 kHz continuous row; barriers override
+        it with scalar arithmetic, this default goes through ``value`` and ``gradient``."""
+        xa = np.array(x, dtype=float)
+        return float(self.value(xa)), self.gradient(xa).tolist()
+
     def row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
         """This barrier's QP row at state x under ``cond``."""
         if cond.discrete:
             return self.discrete_row(system, x, cond)
+        lie = getattr(system, "lie", None)
+        if lie is not None:  # a linear system: the whole row in plain floats
+            h, dh = self.value_gradient(x.tolist())
+            lf, lg = lie(x.tolist(), dh)
+            return Row(self.name, h, lf, lg, cond.allowance(h))
         h = self.value(x)
         dh = self.gradient(x)
         return Row(self.name, h, float(dh @ system.f(x)), dh @ system.g(x), cond.allowance(h))
@@ -166,7 +209,7 @@ def _bound_row(name: str, h: float, cond: Condition, u_bound: float, slope: floa
     T = cond.period
     floor = cond.floor(h)
     lg = sign * slope / T
-    return Row(name, h, (floor - h) / T - lg * u_bound, np.array([lg]), (h - floor) / T)
+    return Row(name, h, (floor - h) / T - lg * u_bound, [lg], (h - floor) / T)
 
 
 @dataclass(frozen=True)
@@ -187,6 +230,12 @@ class UpperPositionBraking(Barrier):
     def gradient(self, x: np.ndarray) -> np.ndarray:
         v = x[1]
         return np.array([-1.0, v / self.u_min if v > 0 else 0.0])
+
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        p, v = x
+        if v > 0:
+            return self.p_max - p + v * v / (2 * self.u_min), [-1.0, v / self.u_min]
+        return self.p_max - p + 0.0, [-1.0, 0.0]
 
     def discrete_row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
         """Exact for the held input: h >= floor at every instant of the next period."""
@@ -214,6 +263,12 @@ class LowerPositionBraking(Barrier):
         v = x[1]
         return np.array([1.0, -v / self.u_max if v <= 0 else 0.0])
 
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        p, v = x
+        if v <= 0:
+            return p - self.p_min - v * v / (2 * self.u_max), [1.0, -v / self.u_max]
+        return p - self.p_min - 0.0, [1.0, 0.0]
+
     def discrete_row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
         """h1's bound for the mirrored cart (p -> -p, v -> -v, u -> -u)."""
         h = self.value(x)
@@ -239,6 +294,11 @@ class AxisUpper(Barrier):
         e[self.index] = -1.0
         return e
 
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        e = [0.0] * len(x)
+        e[self.index] = -1.0
+        return self.bound - x[self.index], e
+
 
 @dataclass(frozen=True)
 class AxisLower(Barrier):
@@ -256,6 +316,11 @@ class AxisLower(Barrier):
         e = np.zeros(len(x))
         e[self.index] = 1.0
         return e
+
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        e = [0.0] * len(x)
+        e[self.index] = 1.0
+        return x[self.index] - self.bound, e
 
 
 # -- obstacles ------------------------------------------------------------------------------------
@@ -288,6 +353,10 @@ class SquaredDistance(PointBarrier):
     def gradient(self, x: np.ndarray) -> np.ndarray:
         return 2.0 * (x - self.center)
 
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        d = [a - c for a, c in zip(x, self.center.tolist(), strict=True)]
+        return sum([e * e for e in d]) - self.radius**2, [2.0 * e for e in d]
+
     def gap(self, h: float) -> float:
         """The surface gap ‖x - c‖ - R that this h stands for (negative: overlap)."""
         return math.sqrt(max(h + self.radius**2, 0.0)) - self.radius
@@ -314,6 +383,11 @@ class Distance(PointBarrier):
         d = x - self.center
         n = float(np.linalg.norm(d))
         return d / n if n > 1e-12 else np.zeros_like(d)
+
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        d = [a - c for a, c in zip(x, self.center.tolist(), strict=True)]
+        n = math.sqrt(sum([e * e for e in d]))
+        return n - self.radius, [e / n for e in d] if n > 1e-12 else [0.0] * len(d)
 
     def gap(self, h: float) -> float:
         return h

@@ -87,9 +87,15 @@ class History:
             buf.write(f"# {key} = {_fmt(value)}\n")
         w = csv.writer(buf, lineterminator="\n")
         w.writerow([*self.columns, "status"])
-        data = self.matrix()
-        for i in range(self.n):
-            w.writerow([*(f"{x:.9g}" for x in data[i]), self._status[i]])
+        if any(_needs_quotes(s) for s in set(self._status)):
+            for i, row in enumerate(self.matrix().tolist()):
+                w.writerow([*(f"{x:.9g}" for x in row), self._status[i]])
+            return buf.getvalue()
+        # One %-format per row: the same text as csv.writer over f"{x:.9g}" fields (numbers
+        # and plain status words need no quoting), at a fraction of the cost.
+        line = ",".join(["%.9g"] * len(self.columns)) + ",%s\n"
+        rows = self.matrix().tolist()
+        buf.write("".join([line % (*row, s) for row, s in zip(rows, self._status, strict=True)]))
         return buf.getvalue()
 
     def to_json(self, meta: Mapping[str, Any] | None = None) -> str:
@@ -98,6 +104,11 @@ class History:
         rows = [[*data[i].tolist(), self._status[i]] for i in range(self.n)]
         doc = {"meta": dict(meta or {}), "columns": [*self.columns, "status"], "rows": rows}
         return json.dumps(doc, default=_jsonable, allow_nan=False)
+
+
+def _needs_quotes(text: str) -> bool:
+    """Whether csv.writer would quote this field."""
+    return any(c in text for c in ',"\r\n')
 
 
 def _fmt(value: Any) -> str:

@@ -21,7 +21,8 @@ held over each simulation step like the input, so a linear plant is still integr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -48,17 +49,18 @@ class RobustMargin:
         if self.kind == ISSF and not self.epsilon > 0.0:
             raise ValueError("the ISSf margin needs ε > 0")
 
-    def of(self, lg_h: np.ndarray) -> float:
-        """‖L_g h‖·d_max, ‖L_g h‖²/ε, or 0."""
+    def of(self, lg_h: np.ndarray | Sequence[float]) -> float:
+        """‖L_g h‖·d_max, ‖L_g h‖²/ε, or 0 (``lg_h`` an array or a row's plain floats)."""
         if self.kind == NONE:
             return 0.0
-        n = float(np.linalg.norm(lg_h))
+        a = lg_h.reshape(-1).tolist() if isinstance(lg_h, np.ndarray) else lg_h
+        n = math.sqrt(sum([x * x for x in a]))
         return n * self.d_max if self.kind == WORST_CASE else n * n / self.epsilon
 
     def apply(self, row: Row) -> Row:
         """The same row with the margin on its right-hand side: lf_h + lg_h·u >= -α(h) + m."""
-        m = self.of(row.lg_h)
-        return row if m == 0.0 else replace(row, alpha_h=row.alpha_h - m)
+        m = self.of(row.lg)
+        return row if m == 0.0 else row.with_alpha(row.alpha_h - m)
 
 
 def issf_floor(epsilon: float, d_bound: float, gamma: float) -> float:

@@ -41,12 +41,23 @@ class LinearSystem(ControlAffine):
         self.B = np.array(B, dtype=float).reshape(len(self.A), -1)
         self.n, self.m = self.B.shape
         self._zoh: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        # the nonzeros of A (i, j, a_ij) and of each column of B (i, b_ij), for ``lie``
+        self._A_nz = [(i, j, a) for (i, j), a in np.ndenumerate(self.A) if a != 0.0]
+        self._B_nz = [[(i, b) for i, b in enumerate(col) if b != 0.0] for col in self.B.T.tolist()]
 
     def f(self, x: np.ndarray) -> np.ndarray:
         return self.A @ x
 
     def g(self, x: np.ndarray) -> np.ndarray:
         return self.B
+
+    def lie(self, x: list[float], dh: list[float]) -> tuple[float, list[float]]:
+        """(∂h/∂x f(x), ∂h/∂x g(x)) in plain floats for a gradient dh at x: a barrier's
+        continuous row without a numpy call (``Barrier.row``)."""
+        lf = 0.0
+        for i, j, a in self._A_nz:
+            lf += dh[i] * (a * x[j])
+        return lf, [sum([dh[i] * b for i, b in col]) for col in self._B_nz]
 
     def zoh(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, Γ) with x(t + dt) = Φ x(t) + Γ u for u held constant over the step:
