@@ -82,6 +82,11 @@ INSET_ORIGIN = np.array([4.2, 1.25])
 INSET_HALF = 1.0  # half-width of the inset in world units
 
 
+def _clip(v: list[float], bound: float) -> list[float]:
+    """v clipped to [-bound, bound] componentwise (as np.clip), in plain floats."""
+    return [min(max(x, -bound), bound) for x in v]
+
+
 class Disk2D(Lesson):
     id = "disk-2d"
     title = "2 · 2D disk: obstacle avoidance"
@@ -158,34 +163,41 @@ class Disk2D(Lesson):
         return self.barrier.row(self.system, self.x, self.condition)
 
     def _step(self) -> None:
-        self.u_des = self.p["k"] * (self.target - self.x)
+        p = self.p
+        u_max, k = p["u_max"], p["k"]
+        self.u_des = k * (self.target - self.x)
         row = self.row()
-        if self.p["filter"] == "apf":  # the push added, the box alone clips: no constraint
+        if p["filter"] == "apf":  # the push added, the box alone clips: no constraint
             res = self.box_only.enforce(self.u_des + self.potential.force(self.x), [])
         else:
             res = self.filter.enforce(self.u_des, [row])
             self._count_shape(row, res.u)
         self.live.rows, self.live.result = [row], res
         self.u = res.u
-        dist = math.dist(self.x, self.barrier.center) - self.p["radius"]
-        p, track = self.p, self.track
-        track.step(self.x, res.u, np.clip(self.u_des, -p["u_max"], p["u_max"]), dist,
-                   np.clip(p["k"] * (self.target - track.nominal), -p["u_max"], p["u_max"]),
-                   p["dt"], p["u_max"])
-        self.history.append((self.t, *self.x, *self.u_des, *res.u, row.h, dist, 1e3 * dist,
-                             res.time_us), res.status)
-        self.x = self.system.step(self.x, res.u, self.p["dt"])
+        # the step's bookkeeping in plain floats: numpy's per-call cost exceeded the sums
+        x, u, u_des = self.x.tolist(), res.u.tolist(), self.u_des.tolist()
+        dist = math.dist(x, self.barrier.center.tolist()) - p["radius"]
+        track = self.track
+        nominal_u = [k * (t - n) for t, n in zip(self.target.tolist(), track.nominal,
+                                                 strict=True)]
+        track.step(x, u, _clip(u_des, u_max), dist, _clip(nominal_u, u_max), p["dt"], u_max)
+        self.history.append((self.t, *x, *u_des, *u, row.h, dist, 1e3 * dist, res.time_us),
+                            res.status)
+        self.x = self.system.step(self.x, res.u, p["dt"])
 
     def _count_shape(self, row: Row, u: np.ndarray) -> None:
         """Whether the row acted and whether u* is the half-plane projection of u_des alone:
         with the box active it is the projection onto box ∩ half-plane instead."""
-        a, b = np.asarray(row.lg_h, float), float(row.b)
-        short = b - float(a @ self.u_des)
+        a, b = row.lg, float(row.b)
+        u_des = self.u_des.tolist()
+        short = b - sum([ai * di for ai, di in zip(a, u_des, strict=True)])
         if short <= 0.0:
             return
         self.n_row_active += 1
-        projection = self.u_des + short / float(a @ a) * a
-        if float(np.max(np.abs(projection - u))) > 1e-6 * max(1.0, self.p["u_max"]):
+        s = short / sum([ai * ai for ai in a])
+        off = max([abs(di + s * ai - ui) for ai, di, ui in zip(a, u_des, u.tolist(),
+                                                              strict=True)])
+        if off > 1e-6 * max(1.0, self.p["u_max"]):
             self.n_box_shaped += 1
 
     def trail(self) -> np.ndarray:

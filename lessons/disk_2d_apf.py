@@ -8,6 +8,7 @@ switches between the two filters.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -59,22 +60,25 @@ class PathTrack:
     the first step where the answer departs from the box-only answer clip(u_des)."""
 
     def __init__(self, x0: np.ndarray) -> None:
-        self.last = np.array(x0, float)
-        self.nominal = self.last.copy()
+        self.last = np.asarray(x0, float).tolist()
+        self.nominal = list(self.last)
         self.length = 0.0
         self.deviation = 0.0
         self.acts_from = math.nan  # clearance [m] when the filter first changed clip(u_des)
 
-    def step(self, x: np.ndarray, u: np.ndarray, free: np.ndarray, clearance: float,
-             nominal_u: np.ndarray, dt: float, u_max: float) -> None:
+    def step(self, x: Sequence[float], u: Sequence[float], free: Sequence[float],
+             clearance: float, nominal_u: Sequence[float], dt: float, u_max: float) -> None:
         """``x`` the state now and ``u`` the input applied from it; ``free`` = clip(u_des);
-        ``nominal_u`` the box-only input of the unobstructed run at its own state."""
-        if math.isnan(self.acts_from) and float(np.max(np.abs(u - free))) > 1e-6 * u_max:
+        ``nominal_u`` the box-only input of the unobstructed run at its own state (all plain
+        floats: this runs every step)."""
+        if math.isnan(self.acts_from) and max([abs(a - b) for a, b in zip(u, free,
+                                                                          strict=True)]
+                                              ) > 1e-6 * u_max:
             self.acts_from = clearance
         self.length += math.dist(x, self.last)
-        self.last = np.array(x, float)
+        self.last = list(x)
         self.deviation = max(self.deviation, math.dist(x, self.nominal))
-        self.nominal = self.nominal + dt * nominal_u
+        self.nominal = [n + dt * a for n, a in zip(self.nominal, nominal_u, strict=True)]
 
     def metrics(self) -> dict[str, float]:
         """``acts_from`` only once the filter has acted."""

@@ -149,8 +149,9 @@ class Barrier:
             return self.discrete_row(system, x, cond)
         lie = getattr(system, "lie", None)
         if lie is not None:  # a linear system: the whole row in plain floats
-            h, dh = self.value_gradient(x.tolist())
-            lf, lg = lie(x.tolist(), dh)
+            xs = x.tolist()
+            h, dh = self.value_gradient(xs)
+            lf, lg = lie(xs, dh)
             return Row(self.name, h, lf, lg, cond.allowance(h))
         h = self.value(x)
         dh = self.gradient(x)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,6 +59,8 @@ class Condition:
     period: float = 0.0
     alpha_many: Callable[[np.ndarray], np.ndarray] | None = None
     gamma: float | None = None  # set when α = γh: the discrete rate is then min(γT, 1)
+    # kind == "discrete", kept as a field: every row of every step reads it
+    discrete: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.kind not in CONDITIONS:
@@ -66,15 +68,12 @@ class Condition:
                              f"not {self.kind!r}")
         if self.kind == DISCRETE and not self.period > 0.0:
             raise ValueError("the discrete condition needs a positive period")
+        object.__setattr__(self, "discrete", self.kind == DISCRETE)
 
     @classmethod
     def make(cls, kind: str, alpha: str, gamma: float, period: float) -> Condition:
         return cls(kind, class_k(alpha, gamma), period, class_k_many(alpha, gamma),
                    gamma if alpha == "linear" else None)
-
-    @property
-    def discrete(self) -> bool:
-        return self.kind == DISCRETE
 
     def allowance(self, h: float) -> float:
         """The right-hand side's α term in the row's units: α(h) (continuous), or the clipped

@@ -99,6 +99,10 @@ class DoubleIntegrator(LinearSystem):
         a = float(u[0])
         return np.array([p + dt * v + 0.5 * dt * dt * a, v + dt * a])
 
+    def lie(self, x: list[float], dh: list[float]) -> tuple[float, list[float]]:
+        """f = (v, 0), g = (0, 1): L_f h = ∂h/∂p·v, L_g h = ∂h/∂v."""
+        return dh[0] * x[1], [dh[1]]
+
 
 class SingleIntegrator(LinearSystem):
     """x' = u in R^n: f = 0, g = I (the 2-D disk example and the kinematic PUMA). Holding u
@@ -109,3 +113,7 @@ class SingleIntegrator(LinearSystem):
 
     def step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         return x + dt * np.asarray(u, float)
+
+    def lie(self, x: list[float], dh: list[float]) -> tuple[float, list[float]]:
+        """f = 0, g = I: L_f h = 0, L_g h = ∂h/∂x."""
+        return 0.0, dh
