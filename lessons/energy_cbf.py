@@ -22,14 +22,24 @@ from .core.barriers import SquaredDistance
 from .core.chatter import variation_per_s
 from .core.conditions import CONDITIONS, CONTINUOUS, Condition
 from .core.energy_barrier import ArmState, EnergyBarrier
-from .core.lesson import Comparison, Lesson, Plot
+from .core.lesson import Comparison, Plot
 from .core.params import Param, ParamError
 from .core.safety_filter import FilterResult, SafetyFilter
 from .core.scene import BLUE, GREEN, RED, Polyline, Robot, Scene, Sphere, comparison_trails
 from .core.verdict import Tolerance
 from .puma_wrist import WRIST_SCENE
-from .robots.puma560 import URDF_PATH, Puma560
-from .robots.puma_team import PumaTeam
+from .robots import catalog
+from .robots.choice import (
+    JOINT_SIZES,
+    RobotLesson,
+    box,
+    check_joints,
+    joint_count,
+    make_arm,
+    make_team,
+    render,
+    robot_param,
+)
 
 MODES = ("none", "kinematic", "energy")
 MODE_COLORS = {"none": (150, 150, 150), "kinematic": RED, "energy": GREEN}
@@ -110,7 +120,7 @@ equation panel evaluates each term of the energy condition live.
 """
 
 
-class EnergyCBF(Lesson):
+class EnergyCBF(RobotLesson):
     id = "energy-cbf"
     title = "4 · Energy CBF: when the kinematic filter breaks"
     summary = ("Full Lagrangian PUMA 560 dynamics with a velocity-tracking controller: the "
@@ -118,7 +128,9 @@ class EnergyCBF(Lesson):
                "the discrete condition (a second-order cone) for every γ (Figures 8-9).")
     text = claims_text(TEXT, CLAIMS)
     claims = CLAIMS
+    robot_presets = ("q0", "qdot_des", "obstacle", "k_vel", "condition")
     PARAMS = (
+        robot_param(catalog.PUMA),
         Param("mode", "energy", "filter of the solid robot", kind="choice", choices=MODES),
         Param("condition", CONTINUOUS, "barrier condition of both filters: the article's "
               "ḣ ≥ −γh (continuous), or h(x_{k+1}) ≥ (1 − min(γ·dt, 1))·h(x_k) over the held "
@@ -129,12 +141,13 @@ class EnergyCBF(Lesson):
         Param("gamma_e", 1500.0, "energy barrier scale γ_e", "J/m²", min=1.0, max=1e5,
               label="γ_e"),
         Param("k_vel", (20.0, 40.0, 15.0, 4.0, 4.0, 4.0), "velocity-loop gains K_vel",
-              "N·m·s/rad", kind="vector", size=6, min=0.5, max=2000.0, label="K_vel"),
+              "N·m·s/rad", kind="vector", size=6, sizes=JOINT_SIZES, min=0.001, max=2000.0,
+              label="K_vel"),
         Param("gravity_compensation", True, "embedded controller adds G(q)", kind="bool",
               label="gravity comp."),
         *WRIST_SCENE,
         Param("qdot_des", (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), "nominal joint velocity", "rad/s",
-              kind="vector", size=6, min=-3.0, max=3.0, label="q̇_des"),
+              kind="vector", size=6, sizes=JOINT_SIZES, min=-3.0, max=3.0, label="q̇_des"),
         Param("qdot_max", 1.0, "bound on the kinematic filter's command", "rad/s", min=0.05,
               max=5.0, label="q̇_max"),
         Param("cmd_max", 100.0, "bound on the energy filter's command; with K_vel it caps the "
@@ -171,8 +184,9 @@ class EnergyCBF(Lesson):
         columns=("gap_mm",))
 
     def columns(self) -> tuple[str, ...]:
-        return ("t", *(f"q{i}" for i in range(1, 7)), *(f"qdot{i}" for i in range(1, 7)),
-                *(f"qdot_cmd{i}" for i in range(1, 7)), "h", "h_D", "kinetic", "gap", "gap_mm",
+        joints = range(1, joint_count(self.p["robot"]) + 1)
+        return ("t", *(f"q{i}" for i in joints), *(f"qdot{i}" for i in joints),
+                *(f"qdot_cmd{i}" for i in joints), "h", "h_D", "kinetic", "gap", "gap_mm",
                 "track_err", "h_none", "h_kinematic", "h_energy", "gap_mm_none",
                 "gap_mm_kinematic", "gap_mm_energy", "px", "py", "pz", "filter_us",
                 "filter_us_median")
@@ -181,13 +195,17 @@ class EnergyCBF(Lesson):
     def _setup(self) -> None:
         self.modes = MODES if self.p["ghosts"] else (self.p["mode"],)
         self._columns = [MODES.index(m) for m in self.modes]  # each arm's History columns
-        self.robot = Puma560(with_armature=True)  # stability checks; the model is shared
-        self.team = PumaTeam(len(self.modes))
+        p = self.p
+        self.puma = p["robot"] == catalog.PUMA
+        self.nv = nv = joint_count(p["robot"])
+        check_joints(p, ("q0", "qdot_des", "k_vel"), nv)
+        self.robot = make_arm(p["robot"], with_armature=True)  # stability checks; shared model
+        self.team = make_team(p["robot"], len(self.modes))
         q0 = np.array(self.p["q0"], dtype=float)
         self.Q = np.tile(q0, (len(self.modes), 1))
         self.V = np.zeros_like(self.Q)
         self.U = np.zeros_like(self.Q)  # each arm's last command
-        self.filters = {m: SafetyFilter(6, 1 if m == "kinematic" else 0, -1.0, 1.0)
+        self.filters = {m: SafetyFilter(nv, 1 if m == "kinematic" else 0, -1.0, 1.0)
                         for m in self.modes if m != "none"}
         self.team.update(self.Q, self.V)
         self.P = self.team.wrists()
@@ -214,10 +232,13 @@ class EnergyCBF(Lesson):
         # The energy filter's rows: a row (continuous) or none beside its cone (discrete).
         rows = 0 if self.condition.discrete else 1
         if "energy" in self.filters and self.filters["energy"].k != rows:
-            self.filters["energy"] = SafetyFilter(6, rows, -1.0, 1.0)
+            self.filters["energy"] = SafetyFilter(self.nv, rows, -1.0, 1.0)
         for mode, filt in self.filters.items():
-            bound = p["cmd_max"] if mode == "energy" else p["qdot_max"]
-            filt.set_box(-bound, bound)
+            if mode == "energy":  # braking needs authority: the command is bounded only
+                filt.set_box(-p["cmd_max"], p["cmd_max"])
+            else:  # the PUMA's box is the article's; another arm's also its own limits
+                filt.set_box(*((-p["qdot_max"], p["qdot_max"]) if self.puma
+                               else box(self.robot, p["qdot_max"])))
 
     def _check_stable(self) -> None:
         """Semi-implicit Euler on the velocity loop v' = -K v / D_ii diverges once
@@ -235,7 +256,7 @@ class EnergyCBF(Lesson):
     # -- the filters ------------------------------------------------------------------------
     def arm_state(self, i: int, factor: bool) -> ArmState:
         """Arm i as the last pass left it; ``factor`` adds D⁻¹ and D's factor (discrete)."""
-        team, b = self.team, slice(6 * i, 6 * i + 6)
+        team, b = self.team, slice(self.nv * i, self.nv * i + self.nv)
         state = ArmState(self.Q[i], self.V[i], self.P[i], self.J[i], team.mass_block(i),
                          self.nle[i], self.G[i], h=float(self.h[i]), J_h=self.J_h[i])
         if factor:
@@ -372,12 +393,13 @@ class EnergyCBF(Lesson):
                             drag_axes=(True, True, True), label="obstacle (drag)"),
                      Polyline("wrist_path", BLUE, points=self.trail(), width=3.0)]
         reach = p["obstacle_radius"] + p["wrist_radius"]
+        urdf, root = render(p["robot"])
         for i, m in enumerate(self.modes):
             solid = m == p["mode"]
             # Red only where the lesson's verdict says collision (its Tolerance), not h < 0.
             gap_mm = 1e3 * (float(np.linalg.norm(self.P[i] - self.p_obs)) - reach)
             els.append(Robot(f"robot_{m}", MODE_COLORS[m], opacity=1.0 if solid else 0.35,
-                             urdf=URDF_PATH, q=self.Q[i].copy(), label=m))
+                             urdf=urdf, q=self.Q[i].copy(), label=m, package_root=root))
             els.append(Sphere(f"wrist_{m}", MODE_COLORS[m] if not solid else GREEN,
                               opacity=0.45 if solid else 0.25, center=self.P[i].copy(),
                               radius=max(p["wrist_radius"], 0.005),
@@ -395,8 +417,8 @@ class EnergyCBF(Lesson):
                 if np.all(np.isfinite(col)):
                     out[f"h_min_{m}"] = float(col.min())
                     out[f"gap_min_mm_{m}"] = float(h[f"gap_mm_{m}"].min())
-            # Chattering of the solid robot's command over the last second (all six joints).
-            cmd = np.column_stack([h[f"qdot_cmd{i}"] for i in range(1, 7)])
+            # Chattering of the solid robot's command over the last second (every joint).
+            cmd = np.column_stack([h[f"qdot_cmd{i}"] for i in range(1, self.nv + 1)])
             out["cmd_variation_per_s"] = variation_per_s(h["t"], cmd)
             out["q1_final"] = float(h["q1"][-1])
         return self.judged(out)

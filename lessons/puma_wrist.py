@@ -10,7 +10,7 @@ from .claims import text as claims_text
 from .claims.arms import PUMA_WRIST as CLAIMS
 from .core.barriers import Row, SquaredDistance
 from .core.conditions import ALPHAS, Condition
-from .core.lesson import Comparison, Lesson, Plot
+from .core.lesson import Comparison, Plot
 from .core.params import Param
 from .core.safety_filter import SafetyFilter
 from .core.scene import (
@@ -26,7 +26,17 @@ from .core.scene import (
     comparison_trails,
 )
 from .core.verdict import Tolerance
-from .robots.puma560 import URDF_PATH, Puma560
+from .robots import catalog
+from .robots.choice import (
+    JOINT_SIZES,
+    RobotLesson,
+    box,
+    check_joints,
+    joint_count,
+    make_arm,
+    render,
+    robot_param,
+)
 
 TEXT = r"""
 Now the point to protect is the wrist center $p(q)$ of a six-joint PUMA 560, and the input is
@@ -64,8 +74,6 @@ and the filter bends that motion around the obstacle. Turn the filter off to see
 it prevents. {{claim:pw-fig6}}
 """
 
-JOINTS = range(1, 7)
-
 # The article's wrist scene, shared by lessons 3 and 4 (the companion code's defaults).
 WRIST_SCENE = (
     Param("obstacle", (0.0, 0.55, 0.55), "obstacle center p_obs", "m", kind="vector",
@@ -73,31 +81,35 @@ WRIST_SCENE = (
     Param("obstacle_radius", 0.1, "obstacle radius R", "m", min=0.01, max=0.5, label="R"),
     Param("wrist_radius", 0.1, "safety radius R_w around the wrist center", "m",
           min=0.0, max=0.5, label="R_w"),
-    Param("q0", (0.0,) * 6, "initial joint angles", "rad", kind="vector", size=6,
-          min=-math.pi, max=math.pi, resets=True, label="q₀"),
+    Param("q0", (0.0,) * 6, "initial joint angles, one per joint", "rad", kind="vector",
+          size=6, sizes=JOINT_SIZES, min=-2 * math.pi, max=2 * math.pi, resets=True,
+          label="q₀"),
 )
 
 
-class PumaWrist(Lesson):
+class PumaWrist(RobotLesson):
     id = "puma-wrist"
     title = "3 · PUMA 560 wrist: kinematic CBF"
     summary = ("The PUMA 560 wrist-center sphere avoids a spherical obstacle with the kinematic "
                "CBF of eq. (9), solved as QP (12) on joint velocities (Figures 6-7).")
     text = claims_text(TEXT, CLAIMS)
     claims = CLAIMS
+    robot_presets = ("q0", "qdot_des", "obstacle", "target")
     PARAMS = (
+        robot_param(catalog.PUMA),
         Param("gamma", 5.0, "CBF gain", "1/s", min=0.01, max=200.0, label="γ"),
         *WRIST_SCENE,
         Param("nominal", "joint", "nominal motion: constant joint velocity, or a wrist target",
               kind="choice", choices=("joint", "target")),
         Param("qdot_des", (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), "desired joint velocity (joint mode)",
-              "rad/s", kind="vector", size=6, min=-3.0, max=3.0, label="q̇_des"),
+              "rad/s", kind="vector", size=6, sizes=JOINT_SIZES, min=-3.0, max=3.0,
+              label="q̇_des"),
         Param("target", (0.3, 0.45, 0.3), "wrist target (target mode)", "m", kind="vector",
               size=3, min=-1.5, max=1.5),
         Param("k_target", 2.0, "resolved-rate gain toward the target", "1/s", min=0.0,
               max=20.0),
-        Param("qdot_max", 1.0, "joint velocity bound, every joint", "rad/s", min=0.05, max=5.0,
-              label="q̇_max"),
+        Param("qdot_max", 1.0, "joint velocity bound, every joint (and, for every arm but the "
+              "PUMA, each joint's own limit)", "rad/s", min=0.05, max=5.0, label="q̇_max"),
         Param("filter_on", True, "apply the safety filter", kind="bool", label="filter on"),
         Param("alpha", "linear", "class-K function α(h)", kind="choice", choices=ALPHAS,
               label="α"),
@@ -119,16 +131,23 @@ class PumaWrist(Lesson):
         "up to γ = 200", gap_mm=1e-3, columns=("gap_mm",))
 
     def columns(self) -> tuple[str, ...]:
-        return ("t", *(f"q{i}" for i in JOINTS), *(f"u{i}" for i in JOINTS),
-                *(f"qdot_des{i}" for i in JOINTS), "h", "gap", "gap_mm", "px", "py", "pz",
+        joints = range(1, joint_count(self.p["robot"]) + 1)
+        return ("t", *(f"q{i}" for i in joints), *(f"u{i}" for i in joints),
+                *(f"qdot_des{i}" for i in joints), "h", "gap", "gap_mm", "px", "py", "pz",
                 "filter_us")
 
     def _setup(self) -> None:
-        self.robot = Puma560(with_armature=False)  # the model is parsed once per process
-        self.q = np.array(self.p["q0"], dtype=float)
-        self.filter = SafetyFilter(6, 1, -self.p["qdot_max"], self.p["qdot_max"])
+        p = self.p
+        self.puma = p["robot"] == catalog.PUMA
+        self.nv = nv = joint_count(p["robot"])
+        check_joints(p, ("q0", "qdot_des"), nv)
+        self.robot = make_arm(p["robot"], with_armature=False)  # models parsed once a process
+        # The PUMA's wrist centre moves with joints 1-3 only; another arm's tool with all.
+        self.arm_joints = 3 if self.puma else nv
+        self.q = np.array(p["q0"], dtype=float)
+        self.filter = SafetyFilter(nv, 1, -p["qdot_max"], p["qdot_max"])
         self.p_wrist, self.J = self.robot.wrist_kinematics(self.q)
-        self.u = np.zeros(6)
+        self.u = np.zeros(nv)
 
     def _configure(self) -> None:
         p = self.p
@@ -136,19 +155,29 @@ class PumaWrist(Lesson):
         self.p_obs = np.array(p["obstacle"], dtype=float)
         self.r_sum = p["obstacle_radius"] + p["wrist_radius"]
         self.clearance = SquaredDistance(self.p_obs, self.r_sum)
-        self.filter.set_box(-p["qdot_max"], p["qdot_max"])
+        self.box = ((-p["qdot_max"], p["qdot_max"]) if self.puma  # the article's box
+                    else box(self.robot, p["qdot_max"]))
+        self.filter.set_box(*self.box)
         self.target = np.array(p["target"], dtype=float)
 
     def u_desired(self) -> np.ndarray:
         """Constant joint velocity, or damped least-squares resolved rate toward the target
-        using joints 1-3 only (the wrist center does not depend on 4-6)."""
+        (the PUMA with joints 1-3 only: its wrist center does not depend on 4-6)."""
         if self.p["nominal"] == "joint":
             return np.array(self.p["qdot_des"], dtype=float)
-        J3 = self.J[:, :3]
+        n = self.arm_joints
+        J3 = self.J[:, :n]
         v = self.p["k_target"] * (self.target - self.p_wrist)
-        u = np.zeros(6)
-        u[:3] = J3.T @ np.linalg.solve(J3 @ J3.T + 1e-4 * np.eye(3), v)
+        u = np.zeros(self.nv)
+        u[:n] = J3.T @ np.linalg.solve(J3 @ J3.T + 1e-4 * np.eye(3), v)
         return u
+
+    def _limits(self) -> None:
+        """Another arm than the PUMA also keeps its joints inside the model's range: the box
+        shrinks so that one step cannot cross a limit."""
+        dt, (lo, hi) = self.p["dt"], self.box
+        self.filter.set_box(np.minimum(np.maximum(lo, (self.robot.q_min - self.q) / dt), 0.0),
+                            np.maximum(np.minimum(hi, (self.robot.q_max - self.q) / dt), 0.0))
 
     def row(self) -> Row:
         """Eq. (9)-(11): the clearance barrier on the wrist, J_h = 2(p - p_obs)ᵀJ(q)."""
@@ -157,13 +186,16 @@ class PumaWrist(Lesson):
     def _step(self) -> None:
         u_des = self.u_desired()
         row = self.row()
+        if not self.puma:
+            self._limits()
         if self.p["filter_on"]:
             res = self.filter.enforce(u_des, [row])
             u = res.u
             self.live.rows, self.live.result = [row], res
             status, cost = res.status, res.time_us
         else:
-            u = np.clip(u_des, -self.p["qdot_max"], self.p["qdot_max"])
+            u = (np.clip(u_des, -self.p["qdot_max"], self.p["qdot_max"]) if self.puma
+                 else np.clip(u_des, self.filter.lo, self.filter.hi))
             self.live.rows, self.live.result = [row], None
             status, cost = "off", 0.0
         self.u = u
@@ -185,8 +217,10 @@ class PumaWrist(Lesson):
 
     def scene(self, comparison: list[Comparison] | None = None) -> Scene:
         p = self.p
+        urdf, root = render(p["robot"])
         els = [
-            Robot("puma", (200, 200, 210), urdf=URDF_PATH, q=self.q.copy()),
+            Robot("puma" if self.puma else "robot", (200, 200, 210), urdf=urdf, q=self.q.copy(),
+                  package_root=root),
             Sphere("wrist_sphere", GREEN, opacity=0.45, center=self.p_wrist.copy(),
                    radius=max(p["wrist_radius"], 0.005), alarm=self._collides()),
             Sphere("obstacle", RED, opacity=0.85, center=self.p_obs.copy(),

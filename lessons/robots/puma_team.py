@@ -1,10 +1,11 @@
-"""Several PUMA 560s as one Pinocchio model, so one pass computes every arm at once.
+"""Several copies of one arm as one Pinocchio model, so one pass computes every arm at once.
 
 Lesson 4 simulates the solid robot and two ghosts side by side, each with its own filter. Three
 separate models cost three rounds of Python around every kinematics and dynamics call; stacked
-as independent subtrees of one 6n-joint model (the same joints, placements, inertias and rotor
+as independent subtrees of one n·nv-joint model (the same joints, placements, inertias and rotor
 inertias, names prefixed per arm) they cost one: the mass matrix is block diagonal, gravity and
-Coriolis terms are per block, and each arm's wrist centre is a frame of its own.
+Coriolis terms are per block, and each arm's wrist centre (or tool point) is a frame of its own.
+Any serial arm stacks the same way (``ArmTeam``); ``PumaTeam`` is the PUMA 560's.
 
 ``update(Q, V)`` runs ``computeAllTerms`` (kinematics, joint Jacobians, M, nonlinear effects,
 gravity) and places the wrist frames; the other methods read that pass.
@@ -22,13 +23,12 @@ from .puma560 import WRIST_FRAME, _model
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-@functools.cache
-def _team_model(n: int, with_armature: bool) -> tuple[pin.Model, tuple[int, ...]]:
-    """n copies of the PUMA, each hanging from the universe, and their wrist frame ids."""
-    one = _model(with_armature)
+def stack(one: pin.Model, point: int, n: int) -> tuple[pin.Model, tuple[int, ...]]:
+    """n copies of ``one``, each hanging from the universe, and the ids of their copies of
+    frame ``point``."""
     team = pin.Model()
     team.gravity = one.gravity
-    wrist = one.frames[one.getFrameId(WRIST_FRAME)]
+    wrist = one.frames[point]
     frames = []
     for arm in range(n):
         offset = team.njoints - 1
@@ -38,29 +38,38 @@ def _team_model(n: int, with_armature: bool) -> tuple[pin.Model, tuple[int, ...]
                                 one.jointPlacements[j], f"arm{arm}_{one.names[j]}")
             team.appendBodyToJoint(jid, one.inertias[j], pin.SE3.Identity())
             team.addJointFrame(jid)
-        frames.append(team.addFrame(pin.Frame(f"arm{arm}_{WRIST_FRAME}",
+        frames.append(team.addFrame(pin.Frame(f"arm{arm}_{wrist.name}",
                                               wrist.parentJoint + offset, wrist.placement,
                                               pin.FrameType.OP_FRAME)))
     team.armature = np.tile(np.asarray(one.armature, float), n)
     return team, tuple(frames)
 
 
-class PumaTeam:
-    """n PUMA 560 arms in one Pinocchio model; states are (n, 6) arrays, one row per arm."""
+@functools.cache
+def _team_model(n: int, with_armature: bool) -> tuple[pin.Model, tuple[int, ...]]:
+    """n copies of the PUMA and their wrist frame ids."""
+    one = _model(with_armature)
+    return stack(one, one.getFrameId(WRIST_FRAME), n)
 
-    def __init__(self, n: int, with_armature: bool = True) -> None:
+
+class ArmTeam:
+    """n copies of one arm in one Pinocchio model (``stack``); states are (n, nv) arrays, one
+    row per arm."""
+
+    def __init__(self, n: int, stacked: tuple[pin.Model, tuple[int, ...]]) -> None:
         self.n = n
-        self.model, self._wrists = _team_model(n, with_armature)
+        self.model, self._wrists = stacked
+        self.nv = nv = self.model.nv // n
         self.data = self.model.createData()
-        self._blocks = [slice(6 * i, 6 * i + 6) for i in range(n)]
+        self._blocks = [slice(nv * i, nv * i + nv) for i in range(n)]
         self._xyz = [self.data.oMf[f].translation for f in self._wrists]  # live views
-        lower = np.tril_indices(6, -1)
-        self._lower = np.ravel_multi_index(lower, (6, 6))
-        self._upper = np.ravel_multi_index(lower[::-1], (6, 6))
+        lower = np.tril_indices(nv, -1)
+        self._lower = np.ravel_multi_index(lower, (nv, nv))
+        self._upper = np.ravel_multi_index(lower[::-1], (nv, nv))
         self._D: list[np.ndarray | None] = [None] * n
 
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
-        """One pass at joint positions q and velocities v, flat (6n,) or (n, 6)."""
+        """One pass at joint positions q and velocities v, flat (n·nv,) or (n, nv)."""
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, q.reshape(-1), v.reshape(-1))
         for f in self._wrists:
@@ -72,7 +81,7 @@ class PumaTeam:
         return np.array(self._xyz)
 
     def jacobians(self) -> np.ndarray:
-        """(n, 3, 6) translational wrist Jacobians, LOCAL_WORLD_ALIGNED: ṗ = J q̇."""
+        """(n, 3, nv) translational wrist Jacobians, LOCAL_WORLD_ALIGNED: ṗ = J q̇."""
         m, d = self.model, self.data
         if self.n == 1:
             return pin.getFrameJacobian(m, d, self._wrists[0], _LWA)[None, :3]
@@ -80,7 +89,7 @@ class PumaTeam:
                          for f, b in zip(self._wrists, self._blocks, strict=True)])
 
     def mass_block(self, i: int) -> np.ndarray:
-        """Arm i's joint-space inertia D(q) (6, 6), symmetric, rotor inertia included, built
+        """Arm i's joint-space inertia D(q) (nv, nv), symmetric, rotor inertia included, built
         on first use from the block's upper triangle (all Pinocchio fills), valid until the
         next ``update``."""
         D = self._D[i]
@@ -93,25 +102,32 @@ class PumaTeam:
         return D
 
     def nonlinear(self) -> np.ndarray:
-        """(n, 6) C(q, q̇)q̇ + G(q) per arm (a view into the pass's data)."""
-        return self.data.nle.reshape(self.n, 6)
+        """(n, nv) C(q, q̇)q̇ + G(q) per arm (a view into the pass's data)."""
+        return self.data.nle.reshape(self.n, self.nv)
 
     def gravity(self) -> np.ndarray:
-        """(n, 6) G(q) per arm (a view into the pass's data)."""
-        return self.data.g.reshape(self.n, 6)
+        """(n, nv) G(q) per arm (a view into the pass's data)."""
+        return self.data.g.reshape(self.n, self.nv)
 
     def factor(self) -> None:
         """Factor the pass's M = U diag(D) Uᵀ in ``data`` (for ``accelerations``, D⁻¹, U, D)."""
         pin.cholesky.decompose(self.model, self.data)
 
     def inverse_mass(self) -> np.ndarray:
-        """M⁻¹ (6n, 6n, block diagonal), after ``factor``."""
+        """M⁻¹ (n·nv, n·nv, block diagonal), after ``factor``."""
         return pin.cholesky.computeMinv(self.model, self.data)
 
     def accelerations(self, tau: np.ndarray, factored: bool = False) -> np.ndarray:
-        """(n, 6) q̈ = D⁻¹(τ - C q̇ - G) per arm from the pass's M and nonlinear effects (the
+        """(n, nv) q̈ = D⁻¹(τ - C q̇ - G) per arm from the pass's M and nonlinear effects (the
         articulated-body algorithm gives the same numbers)."""
         if not factored:
             self.factor()
         return pin.cholesky.solve(self.model, self.data,
-                                  tau.reshape(-1) - self.data.nle).reshape(self.n, 6)
+                                  tau.reshape(-1) - self.data.nle).reshape(self.n, self.nv)
+
+
+class PumaTeam(ArmTeam):
+    """n PUMA 560 arms in one Pinocchio model."""
+
+    def __init__(self, n: int, with_armature: bool = True) -> None:
+        super().__init__(n, _team_model(n, with_armature))
