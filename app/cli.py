@@ -157,6 +157,12 @@ def _user_file(params: ParamSet, assignment: str) -> str:
     read and validated here and handed to the lesson by reference, as every face does."""
     name, sep, text = assignment.partition("=")
     param = params.by_name.get(name.strip())
+    if sep and param is not None and param.local is not None and text.strip() not in \
+            param.choices:  # robot=path/to/arm.urdf: checked, then accepted in this process
+        try:
+            return f"{name}={param.local.register(text.strip())}"
+        except ValueError as err:
+            raise ParamError(param.name, str(err)) from None
     if not sep or param is None or param.kind != "recording":
         return assignment
     try:
@@ -220,8 +226,11 @@ def _sweep(args: argparse.Namespace) -> int:
     base = _values(args.lesson, args.set)
     if args.workers is not None:
         jobs.configure(args.workers)
+    # A file the command line named is known to this process only: no worker runs it.
+    local = any(p.local is not None and base.get(p.name) in p.local for p in cls.PARAMS)
     metrics, rows, verdicts = sweep_table(args.lesson, base, name, values, args.metric,
-                                          label="--metric", parallel=args.workers != 1)
+                                          label="--metric",
+                                          parallel=args.workers != 1 and not local)
     print("  ".join(f"{c:>16}" for c in [name, *metrics, "verdict"]))
     for r, verdict in zip(rows, verdicts, strict=True):
         print("  ".join([f"{show_value(r[0]):>16}", *(f"{x:>16.6g}" for x in r[1:]),
