@@ -51,17 +51,39 @@ class FilterResult:
         return self.status in (SHORTCUT, SOLVED)
 
 
+def tolerance(d: np.ndarray) -> np.ndarray:
+    """What "C u - d >= 0 holds" allows per constraint: FEAS_TOL relative to |d|."""
+    return FEAS_TOL * (1.0 + np.abs(d))
+
+
+def within(g: list[float], d: np.ndarray, rel: float = FEAS_TOL) -> bool:
+    """C u - d >= -rel (1 + |d|) for every constraint, in plain floats: the tolerance is
+    looked at only where a constraint is below -rel, the most negative one first (on a hard
+    or infeasible step it decides). ``g`` is finite: every caller has checked its inputs."""
+    worst = min(g, default=0.0)
+    if worst >= -rel:  # within the smallest tolerance of all
+        return True
+    d_l = d.tolist()
+    if worst < -rel * (1.0 + abs(d_l[g.index(worst)])):
+        return False
+    return all(x >= -rel * (1.0 + abs(d_l[i])) for i, x in enumerate(g) if x < -rel)
+
+
 def holds(margin: np.ndarray, b: np.ndarray) -> bool:
     """All rows hold up to a relative round-off tolerance (scale computed only if needed)."""
     if margin.size <= 16:  # as plain floats (NaN fails the test, as numpy's min would)
-        ms = margin.tolist()
-        if all(x >= 0.0 for x in ms):
-            return True
-        # the first row beyond round-off settles it (hard steps fail fast)
-        return all(x >= -FEAS_TOL * (1.0 + abs(bi)) for x, bi in zip(ms, b.tolist(), strict=True))
+        return holds_floats(margin.tolist(), b.tolist())
     if float(margin.min()) >= 0.0:
         return True
     return bool((margin >= -FEAS_TOL * (1.0 + np.abs(b))).all())
+
+
+def holds_floats(ms: list[float], b: list[float]) -> bool:
+    """``holds`` for plain floats (NaN fails the test)."""
+    if all([x >= 0.0 for x in ms]):
+        return True
+    # the first row beyond round-off settles it (hard steps fail fast)
+    return all(x >= -FEAS_TOL * (1.0 + abs(bi)) for x, bi in zip(ms, b, strict=True))
 
 
 def elapsed_us(t0: float) -> float:

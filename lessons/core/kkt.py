@@ -13,6 +13,12 @@ import numpy as np
 from .filter_result import DUAL_TOL, FEAS_TOL
 
 
+def symmetric(P: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose upper triangle is P's: what LAPACK's Cholesky reads of H,
+    for the few stages that multiply by it."""
+    return np.triu(P) + np.triu(P, 1).T
+
+
 def polish(act, lam, G, Gl, gl, X, u_ref, lay, W):
     """Certify the KKT point on the active set ``act`` (positions in the working set W;
     G = C_W P⁻¹ C_Wᵀ, plus the fallback's ρ⁻¹ on rows, also as nested lists ``Gl``; ``gl``

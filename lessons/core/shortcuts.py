@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .filter_result import FEAS_TOL, SLACK_WEIGHT, holds
+from .filter_result import FEAS_TOL, SLACK_WEIGHT, holds, holds_floats
 
 Found = tuple[np.ndarray, np.ndarray] | None  # (u, A u - b), or None: not settled here
 Hinv = Callable[[np.ndarray], np.ndarray]  # M -> H⁻¹ M for the step's weight
@@ -80,8 +80,14 @@ class Box:
 def interval(u_ref, A, b, box: Box) -> np.ndarray | None:
     """m = 1: every row bounds u from one side. The clip of u_ref to the intersection, or
     None when the interval is empty (the step is infeasible)."""
-    lo, hi = float(box.lo[0]), float(box.hi[0])
-    for a, bi in zip(A[:, 0].tolist(), b.tolist(), strict=True):
+    u = _interval(float(u_ref[0]), A[:, 0].tolist(), b.tolist(), box.ends[0][0], box.ends[1][0])
+    return None if u is None else np.array([u])
+
+
+def _interval(r: float, a_l: list[float], b_l: list[float], lo: float, hi: float
+              ) -> float | None:
+    """``interval`` in plain floats."""
+    for a, bi in zip(a_l, b_l, strict=True):
         if a > 0.0:
             lo = max(lo, bi / a)
         elif a < 0.0:
@@ -90,8 +96,30 @@ def interval(u_ref, A, b, box: Box) -> np.ndarray | None:
             return None
     if lo > hi + FEAS_TOL * (1.0 + abs(hi)):
         return None
-    r = float(u_ref[0])
-    return np.array([min(max(r, lo), hi) if lo <= hi else hi])
+    return min(max(r, lo), hi) if lo <= hi else hi
+
+
+def scalar(u_ref: np.ndarray, A: np.ndarray, b: np.ndarray, box: Box
+           ) -> tuple[np.ndarray, np.ndarray] | None:
+    """m = 1 with the diagonal weight, stages 0 and 1 in plain floats (the same numbers as
+    the array path: every product is a single one): (u, A u - b) when the clip of u_ref, or
+    its clip to the rows' interval, meets every row; None leaves the step to the full path
+    (non-finite data, an empty interval, a row beyond round-off)."""
+    r = u_ref.item()
+    a_l, b_l = A.ravel().tolist(), b.tolist()
+    lo, hi = box.ends[0][0], box.ends[1][0]
+    u = min(max(r, lo), hi)
+    ms = [a * u - bi for a, bi in zip(a_l, b_l, strict=True)]
+    if not math.isfinite(sum(ms) + r):
+        return None
+    if not holds_floats(ms, b_l):
+        u = _interval(r, a_l, b_l, lo, hi)
+        if u is None:
+            return None
+        ms = [a * u - bi for a, bi in zip(a_l, b_l, strict=True)]
+        if not holds_floats(ms, b_l):
+            return None
+    return np.array([u]), np.array(ms)
 
 
 def interval_fallback(u_ref, A, b, w: float, box: Box) -> np.ndarray:
