@@ -49,7 +49,10 @@ from .core.scene import (
 from .core.verdict import Tolerance
 from .perception import ObstacleEstimator
 from .recording import Recording, RecordingError
-from .robots.cobot import Cobot, ur5_package_root, ur5_urdf_path
+from .robots import catalog
+from .robots.arm import RobotError
+from .robots.choice import render
+from .robots.cobot_arms import make_cobot
 
 LIGHT_BLUE = (90, 180, 240)
 POSTURE_WEIGHT = 0.01  # ε of the joint-space regularisation: keeps the QP strictly convex
@@ -141,6 +144,10 @@ class HumanReplay(Lesson):
     text = claims_text(TEXT, CLAIMS)
     claims = CLAIMS
     PARAMS = (
+        Param("robot", "ur5", "the arm (the article's FANUC has no public model): a UR5 by "
+              "default, or another arm of example-robot-data; its control spheres come from "
+              "its collision geometry", kind="choice", choices=tuple(catalog.SHIPPED),
+              local=catalog.LOCAL, resets=True),
         Param("gamma", 3.0, "CBF gain γ", "1/s", min=0.05, max=100.0, label="γ"),
         Param("a_max", 6.0, "braking acceleration a_max assumed in h(d, ḋ)", "m/s²",
               min=0.1, max=30.0, label="a_max"),
@@ -199,15 +206,30 @@ class HumanReplay(Lesson):
         return ("t", "d_min", "gap_mm", "h_min", "h_filter", "ddot", "closest",
                 "obstacle_x", "obstacle_y", "obstacle_z", "ee_x", "ee_y", "ee_z",
                 "ee_cmd_x", "ee_cmd_y", "ee_cmd_z", "ee_ref_x", "ee_ref_y", "ee_ref_z",
-                *(f"q{i}" for i in range(1, 7)), "uncontrolled", "reason", "filter_us")
+                *(f"q{i}" for i in range(1, self._joints() + 1)), "uncontrolled", "reason",
+                "filter_us")
+
+    def _robot_name(self) -> str:
+        return self.p.get("robot", "ur5")  # a lesson built on this one may leave it out
+
+    def _joints(self) -> int:
+        name = self._robot_name()
+        return 6 if name == "ur5" else catalog.loaded(name).nv
 
     # -- setup --------------------------------------------------------------------------------
     def _setup(self) -> None:
         p = self.p
         if p["savgol_window"] % 2 == 0 or p["savgol_order"] >= p["savgol_window"]:
             raise ParamError("savgol_window", "must be odd and larger than savgol_order")
-        self.robot = Cobot()  # the model is parsed once per process
-        self.cmd_robot = Cobot()  # the commanded pose, when the filter sees another one
+        try:  # models are built once per process
+            self.robot = make_cobot(self._robot_name())
+            self.cmd_robot = make_cobot(self._robot_name())  # the commanded pose, when the
+        except RobotError as err:  # filter sees another one
+            raise ParamError("robot", str(err)) from None
+        nv = self.nv = self.robot.nq
+        # Another arm than the UR5 keeps to its own velocity limits too.
+        self.qdot_limit = (math.inf if self._robot_name() == "ur5"
+                           else self.robot.model.velocityLimit.copy())
         self.recording = _recording(p["recording"])
         self.rec_t = (self.recording.t - self.recording.t[0]) / p["speed"]
         self._truth_setup()
@@ -216,18 +238,18 @@ class HumanReplay(Lesson):
                                            rate_hz=self.recording.rate_hz * p["speed"])
         self._next_sample = 0
         k = len(self.robot.control_points)
-        self.filter = SafetyFilter(6, k, -1.0, 1.0)
+        self.filter = SafetyFilter(nv, k, -1.0, 1.0)
         n_delay = round(p["delay"] / p["dt"])
         self.n_delay = n_delay
         self.q_cmd = self.robot.q_home.copy()
-        self.v_cmd = np.zeros(6)
+        self.v_cmd = np.zeros(nv)
         self._q_hist = np.tile(self.q_cmd, (self.n_steps + 1, 1))
-        self._v_hist = np.zeros((self.n_steps + 1, 6))
+        self._v_hist = np.zeros((self.n_steps + 1, nv))
         self.h_points = np.zeros(k)
         P, _, _, vel = self.robot.points(self.q_cmd, self.v_cmd)
         self.line_center = P[-1].copy()
         self._center = self.line_center.tolist()
-        self._eps_eye = POSTURE_WEIGHT * np.eye(6)
+        self._eps_eye = POSTURE_WEIGHT * np.eye(nv)
         # The filter's pass of each step: with the predictor on, the robot reaches the state
         # the filter planned from n_delay steps later, so scoring reads the pass from then.
         self._passes = [(P.copy(), vel.copy())] * (n_delay + 1)
@@ -322,8 +344,9 @@ class HumanReplay(Lesson):
         ee_filter = P[-1]
         H, u_ref = self._objective(q_f, v_f, t_eff, kinematics)
         dt = p["dt"]
-        lo = np.maximum(-p["qddot_max"], (-p["qdot_max"] - self.v_cmd) / dt)
-        hi = np.minimum(p["qddot_max"], (p["qdot_max"] - self.v_cmd) / dt)
+        vmax = np.minimum(p["qdot_max"], self.qdot_limit)
+        lo = np.maximum(-p["qddot_max"], (-vmax - self.v_cmd) / dt)
+        hi = np.minimum(p["qddot_max"], (vmax - self.v_cmd) / dt)
         self.filter.set_box(np.minimum(lo, hi), np.maximum(lo, hi))
         res = self.filter.enforce(u_ref, [terms.rows], H=H)
         self.h_points = terms.h
@@ -398,9 +421,9 @@ class HumanReplay(Lesson):
         p_true, _ = self._truth(self.t)
         j = max(0, min(self._next_sample - 1, len(self.rec_t) - 1))
         seen = self.recording.p[: j + 1]
+        urdf, root = render(self._robot_name())
         els = [
-            Robot("cobot", (200, 200, 210), urdf=ur5_urdf_path(), q=q_a.copy(),
-                  package_root=ur5_package_root()),
+            Robot("cobot", (200, 200, 210), urdf=urdf, q=q_a.copy(), package_root=root),
             Points("control_points", BLUE, points=P, size=0.04, colors=colors),
             Sphere("box_corner", ORANGE, center=p_true.copy(), radius=0.03,
                    label="tracked box corner"),

@@ -126,3 +126,19 @@ def test_the_command_line_runs_a_local_urdf_and_explains_a_bad_one(tmp_path, cap
     assert main(args[:3] + [f"robot={bad}"]) == 2
     err = capsys.readouterr().err
     assert "bad parameter robot:" in err and "no moving joint" in err
+
+
+@pytest.mark.parametrize("name, duration", [("kinova", 0.0), ("panda", 12.0)])
+def test_lesson_5_keeps_the_person_clear_with_another_arm(name, duration):
+    """Spheres from the collision geometry, a home at the line's middle: the filter keeps
+    the whole replay within the lesson's tolerance, and the scene draws every sphere."""
+    from lessons.human_replay import HumanReplay
+
+    lesson = HumanReplay(robot=name, duration=duration)  # 0: the whole replay
+    lesson.run()
+    m = lesson.metrics()
+    assert not lesson.tolerance.violated(m["gap_min_mm"])
+    assert m["time_near_s"] > 1.0  # the person did come close
+    scene = lesson.scene().by_name()
+    assert len(scene["control_points"].points) == len(lesson.robot.control_points) > 15
+    assert str(scene["cobot"].urdf).endswith(".urdf") and "ur5" not in str(scene["cobot"].urdf)

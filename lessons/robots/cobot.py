@@ -133,12 +133,25 @@ def _add_frame(model: pin.Model, cp: ControlPoint) -> int:
                                     pin.FrameType.OP_FRAME))
 
 
+@dataclass(frozen=True)
+class CobotModel:
+    """What a ``Cobot`` computes with: a model with one frame per control point (the last
+    one the end effector), the points and the home posture."""
+
+    model: pin.Model
+    frame_ids: tuple[int, ...]
+    points: tuple[ControlPoint, ...]
+    q_home: np.ndarray
+
+
 @functools.cache
-def _model() -> tuple[pin.Model, list[int]]:
+def _model() -> CobotModel:
     """The UR5 with a frame per control point, built once per process; every ``Cobot``
-    shares it (algorithms only read a model) and keeps its own ``pin.Data``."""
+    shares it (algorithms only read a model) and keeps its own ``pin.Data``. Other arms are
+    built the same way by ``cobot_arms.cobot_model``."""
     model = pin.buildModelFromUrdf(str(ur5_urdf_path()))
-    return model, [_add_frame(model, c) for c in CONTROL_POINTS]
+    ids = tuple(_add_frame(model, c) for c in CONTROL_POINTS)
+    return CobotModel(model, ids, CONTROL_POINTS, Q_HOME)
 
 
 # Levi-Civita symbol: (a × b)_i = ε_ijk a_j b_k, and the skew matrix [p]× = Σ_k p_k ε_·k· as
@@ -165,12 +178,13 @@ class Cobot:
     last (q, v).
     """
 
-    def __init__(self) -> None:
-        self.model, self._frame_ids = _model()
+    def __init__(self, built: CobotModel | None = None) -> None:
+        built = built or _model()
+        self.model, self._frame_ids = built.model, list(built.frame_ids)
         self.nq = self.model.nq
         self.joint_names = [str(n) for n in self.model.names[1:]]
-        self.q_home = Q_HOME.copy()
-        self.control_points = list(CONTROL_POINTS)
+        self.q_home = built.q_home.copy()
+        self.control_points = list(built.points)
         self.data = self.model.createData()
         frames = [self.model.frames[f] for f in self._frame_ids]
         # The chain is serial and joint j's velocity index is j - 1: a point on joint j is
