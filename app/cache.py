@@ -1,9 +1,10 @@
 """Results of whole headless runs, computed once and shared by every tab, worker and face.
 
 Why: a tab that opens a lesson asks for its comparison runs (three whole runs, up to seconds of
-CPU), and a sweep asks for a dozen runs. A class of 30 opening the same lesson with the same
-parameters asks for the same answer 30 times, spread over several server processes. Every
-simulation is deterministic, so the answer is a function of
+CPU each, one entry per compared value), and a sweep asks for a dozen runs. A class of 30
+opening the same lesson with the same parameters asks for the same answer 30 times, spread
+over several server processes. Every simulation is deterministic, so the answer is a
+function of
 
 * the lesson class and its canonical parameter values (validated, defaults filled in, so
   ``{}`` and ``{"gamma": <default>}`` are the same question; an uploaded recording is named by
@@ -52,7 +53,7 @@ from lessons.recordings import cache_root
 
 log = logging.getLogger(__name__)
 
-FORMAT = 1  # bump when an entry's meaning or encoding changes
+FORMAT = 2  # bump when an entry's meaning or encoding changes (2: a comparison is one run)
 DEFAULT_MAX_MB = 256
 ENV_MAX_MB = "CBF_LAB_CACHE_MB"
 LOCK_STRIPES = 64  # lock files, never deleted (deleting a lock file others wait on races)

@@ -1,5 +1,5 @@
 """One process pool for every face: the CLI's sweeps, the API's runs and sweeps, the UI's
-comparison runs and sweeps.
+comparison runs (one job per compared value) and sweeps.
 
 Why processes: a headless run is pure Python CPU. On a thread it would hold the interpreter
 lock against viser's event loop and the API's, so a busy server would answer nothing else
@@ -35,7 +35,6 @@ from collections.abc import Callable, Mapping
 from concurrent.futures import (
     Executor,
     Future,
-    InvalidStateError,
     ProcessPoolExecutor,
     ThreadPoolExecutor,
 )
@@ -46,6 +45,7 @@ from typing import Any, TypeVar
 from lessons.core.lesson import Comparison, Lesson
 
 from . import cache
+from .inflight import InFlight
 
 log = logging.getLogger(__name__)
 
@@ -97,14 +97,23 @@ def lesson_metrics(ref: LessonRef, values: Mapping[str, Any]) -> dict[str, float
     return _shared("metrics", ref, values, lambda: _metrics(ref, values))
 
 
-def lesson_comparison(ref: LessonRef, values: Mapping[str, Any]) -> list[Comparison]:
-    """Whole runs over the lesson's ``compare_values`` (trails and signals for the UI)."""
-    return _shared("comparison", ref, values, lambda: ref.load()(**values).comparison())
+def _compare_run(ref: LessonRef, values: Mapping[str, Any]) -> list[Comparison]:
+    lesson = ref.load()(**values)
+    assert lesson.compare_param is not None
+    return lesson.comparison([lesson.p[lesson.compare_param]])
+
+
+def lesson_compare_run(ref: LessonRef, values: Mapping[str, Any]) -> list[Comparison]:
+    """One comparison run (a trail and a signal for the UI): the lesson at ``values``, whose
+    ``compare_param`` is the compared value; a list of one. One job per compared value, so a
+    tab that closes leaves at most the running value behind, and a value is shared by every
+    tab whose other parameters agree, whatever its own γ."""
+    return _shared("comparison", ref, values, lambda: _compare_run(ref, values))
 
 
 #: Jobs whose answers ``app.cache`` keeps, by the kind of answer.
 CACHED: dict[Callable[..., Any], str] = {lesson_metrics: "metrics",
-                                         lesson_comparison: "comparison"}
+                                         lesson_compare_run: "comparison"}
 
 
 WORKER_NICENESS = 5  # background work yields the CPU to the event loops that serve pages
@@ -136,7 +145,7 @@ class JobRunner:
         self._thread: ThreadPoolExecutor | None = None
         self._lock = threading.Lock()
         self.processes = processes
-        self._flying: dict[str, _InFlight] = {}
+        self._flying: dict[str, InFlight] = {}
         self._flight_lock = threading.Lock()
 
     def _executor(self, in_process: bool) -> Executor:
@@ -178,14 +187,14 @@ class JobRunner:
             flight = self._flying.get(key)
             started = flight is None or flight.job.cancelled()
             if started:
-                flight = self._flying[key] = _InFlight(self._submit(fn, args, False))
+                flight = self._flying[key] = InFlight(self._submit(fn, args, False))
             assert flight is not None
             mine = flight.follow()
         if started:
             flight.job.add_done_callback(lambda _f: self._landed(key, flight))
         return mine
 
-    def _landed(self, key: str, flight: _InFlight) -> None:
+    def _landed(self, key: str, flight: InFlight) -> None:
         with self._flight_lock:
             if self._flying.get(key) is flight:
                 del self._flying[key]
@@ -224,47 +233,6 @@ class JobRunner:
             thread.shutdown(wait=False, cancel_futures=True)
         for child in multiprocessing.active_children():
             child.terminate()
-
-
-class _InFlight:
-    """One job and the futures of everyone waiting for it. Each caller gets a future of its
-    own, so one tab cancelling its wait (a newer slider value) cancels nobody else's; the job
-    itself is cancelled only when every caller has given up before it started."""
-
-    def __init__(self, job: Future) -> None:
-        self.job = job
-        self.followers: list[Future] = []
-        self._lock = threading.Lock()
-        job.add_done_callback(self._deliver)
-
-    def follow(self) -> Future:
-        mine: Future = Future()
-        with self._lock:
-            self.followers.append(mine)
-        mine.add_done_callback(self._gave_up)
-        if self.job.done():
-            self._deliver(self.job)
-        return mine
-
-    def _gave_up(self, mine: Future) -> None:
-        if not mine.cancelled():
-            return
-        with self._lock:
-            everyone = all(f.cancelled() for f in self.followers)
-        if everyone:
-            self.job.cancel()  # only stops a job that has not started
-
-    def _deliver(self, job: Future) -> None:
-        with self._lock:
-            waiting = [f for f in self.followers if not f.done()]
-        for f in waiting:
-            with contextlib.suppress(InvalidStateError):
-                if job.cancelled():
-                    f.cancel()
-                elif job.exception() is not None:
-                    f.set_exception(job.exception())
-                else:
-                    f.set_result(job.result())
 
 
 _runner: JobRunner | None = None

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from app import cache, jobs
+from app.inflight import InFlight
 from app.ui.jobs.tab_jobs import TabJobs
 from lessons.core.lesson import Comparison
 from lessons.disk_2d import Disk2D
@@ -136,21 +137,28 @@ def test_several_processes_asking_at_once_compute_it_once(tmp_path: Path):
     assert [g.read_text() for g in marks.glob("got-*")] == ["{'answer': 42.0}"] * 2
 
 
-def test_a_lesson_opened_in_many_tabs_runs_its_comparison_once(monkeypatch):
-    """Tabs of one server share the process-wide runner: the first tab's request starts the
-    one job, the others wait for it, and a tab opening the lesson later is answered from the
-    cache without any job."""
-    runner = jobs.runner()
-    if not runner.processes:
-        pytest.skip("no worker processes here: nothing is cached")
-    submitted = []
+def _counting(runner, monkeypatch) -> list[tuple]:
+    """Every job the runner hands its pool, as (function, values, pool future)."""
+    submitted: list[tuple] = []
     real = runner._submit
 
     def counting(fn, args, in_process):
-        submitted.append(fn)
-        return real(fn, args, in_process)
+        future = real(fn, args, in_process)
+        submitted.append((fn, dict(args[1]) if len(args) > 1 else {}, future))
+        return future
 
     monkeypatch.setattr(runner, "_submit", counting)
+    return submitted
+
+
+def test_a_lesson_opened_in_many_tabs_runs_each_compared_value_once(monkeypatch):
+    """Tabs of one server share the process-wide runner: the first tab's request starts one
+    job per compared value, the others wait for those, and a tab opening the lesson later is
+    answered from the cache without any job."""
+    runner = jobs.runner()
+    if not runner.processes:
+        pytest.skip("no worker processes here: nothing is cached")
+    submitted = _counting(runner, monkeypatch)
     lesson = Disk2D(duration=0.8765)  # a question no earlier test asked
     lock = threading.RLock()
     tabs = [TabJobs(lock, on_result=lambda: None, on_error=lambda *_: None) for _ in range(4)]
@@ -159,23 +167,62 @@ def test_a_lesson_opened_in_many_tabs_runs_its_comparison_once(monkeypatch):
             t.request_comparison(lesson)
         wait_until(lambda: all(t.comparison is not None for t in tabs), 120,
                    "every tab's comparison")
-        assert submitted == [jobs.lesson_comparison]
+        assert [fn for fn, _, _ in submitted] == \
+            [jobs.lesson_compare_run] * len(Disk2D.compare_values)
+        assert [v["gamma"] for _, v, _ in submitted] == list(Disk2D.compare_values)
         late = TabJobs(lock, on_result=lambda: None, on_error=lambda *_: None)
         tabs.append(late)
-        late.request_comparison(Disk2D(duration=0.8765))
+        late.request_comparison(Disk2D(duration=0.8765, gamma=7.0))  # another γ of its own
         wait_until(lambda: late.comparison is not None, 30, "the late tab's comparison")
-        assert submitted == [jobs.lesson_comparison]  # from the cache: no second job
+        assert len(submitted) == len(Disk2D.compare_values)  # from the cache: no new job
         first, last = tabs[0].comparison, late.comparison
-        assert [c.value for c in first] == [c.value for c in last]
+        assert [c.value for c in first] == [c.value for c in last] == list(Disk2D.compare_values)
         assert all(np.array_equal(a.trail, b.trail) for a, b in zip(first, last, strict=True))
+        # each value's run is the one Lesson.comparison gives in this process
+        here = Disk2D(duration=0.8765).comparison([Disk2D.compare_values[1]])[0]
+        assert np.allclose(first[1].trail, here.trail) and np.allclose(first[1].t, here.t)
     finally:
         for t in tabs:
             t.close()
 
 
+def test_a_closed_tab_on_lesson_5_leaves_only_its_running_value(monkeypatch):
+    """Lesson 5 compares three γ (~3 s of CPU each). A tab that closes while the first runs
+    lets that one run finish and never asks for the others: the pool holds nothing of that
+    tab once that one value is done, and no other value was computed."""
+    from lessons.human_replay import HumanReplay
+
+    runner = jobs.runner()
+    if not runner.processes:
+        pytest.skip("no worker processes here")
+    submitted = _counting(runner, monkeypatch)
+    values = {"margin": 0.0123}  # a question no earlier test asked
+    tab = TabJobs(threading.RLock(), on_result=lambda: None, on_error=lambda *_: None)
+    try:
+        tab.request_comparison(HumanReplay(**values))
+        wait_until(lambda: submitted and submitted[0][2].running(), 120,
+                   "the first compared value to run")
+    finally:
+        tab.close()
+    assert not tab.worker.thread.is_alive()  # the tab's coordinator is gone
+    (fn, asked, running), = submitted
+    assert fn is jobs.lesson_compare_run and asked["gamma"] == HumanReplay.compare_values[0]
+    wait_until(running.done, 300, "the running value to finish")
+    assert len(running.result()) == 1  # one value's run, not the whole comparison
+    assert len(submitted) == 1  # nothing asked after the close
+    wait_until(lambda: not runner._flying, 10, "no job in flight")
+    for v in HumanReplay.compare_values[1:]:  # never computed, by anyone
+        assert cache.lookup("comparison", HumanReplay, {**values, "gamma": v})[1] is None
+    assert cache.lookup("comparison", HumanReplay,
+                        {**values, "gamma": HumanReplay.compare_values[0]})[1] is not None
+    # the pool is free: a new job runs at once
+    quick = runner.submit_lesson(jobs.lesson_metrics, PhasePlane, {"duration": 0.0567})
+    assert "h_min" in quick.result(timeout=120)
+
+
 def test_one_tab_giving_up_does_not_cancel_the_others():
     job: Future = Future()
-    flight = jobs._InFlight(job)
+    flight = InFlight(job)
     mine, theirs = flight.follow(), flight.follow()
     assert mine.cancel()
     assert not job.cancelled()  # someone still waits
@@ -183,7 +230,7 @@ def test_one_tab_giving_up_does_not_cancel_the_others():
     job.set_result(7)
     assert theirs.result(timeout=1) == 7 and mine.cancelled()
     lonely: Future = Future()
-    only = jobs._InFlight(lonely).follow()
+    only = InFlight(lonely).follow()
     only.cancel()
     assert lonely.cancelled()  # nobody waits: the job that never started is dropped
 

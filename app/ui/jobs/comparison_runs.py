@@ -1,10 +1,14 @@
 """The comparison runs of one tab: γ-comparison trails (Figures 3 and 4) computed off the
 simulation thread. (Their chart is ``widgets/comparison_plot.py``.)
 
-A comparison runs whole headless copies of the lesson: 0.2–1 s for most lessons, ~9 s for
-the human replay. Run on a thread, that pure-Python work would hold the GIL against the live
-simulation, so by default it goes to the shared job runner (``app/jobs.py``: one process pool
-for CLI, API and UI); classes that cannot be imported by name fall back to its thread.
+A comparison runs whole headless copies of the lesson, one per compared value: 0.1–0.3 s each
+for most lessons, ~3 s each for the human replay. Each value is its own job, asked once the
+previous one is in, so a tab that closes (or asks again) leaves at most one run going on and
+never starts the rest; every value's result is shared on disk (``app/cache.py``) by every tab
+whose other parameters agree. Run on a thread, that pure-Python work would hold the GIL
+against the live simulation, so by default it goes to the shared job runner (``app/jobs.py``:
+one process pool for CLI, API and UI); classes that cannot be imported by name fall back to
+its thread.
 Requests are debounced (a slider drag sends many) and tagged with a generation number: only
 the newest result is delivered, and a newer request stops the wait for an older one.
 """
@@ -38,6 +42,7 @@ class ComparisonWorker:
         self.on_error = on_error
         self.processes = processes
         self.generation = 0
+        self.asked = 0  # jobs asked of the runner so far (tests)
         self._job: tuple[int, type[Lesson], dict[str, Any], float] | None = None
         self._cv = threading.Condition()
         self._stop = False
@@ -95,17 +100,35 @@ class ComparisonWorker:
                 self.deliver(gen, trails)
 
     def _compute(self, gen: int, cls: type[Lesson], values: dict[str, Any]) -> Trails | None:
-        """The trails, or None when a newer request made this one pointless."""
-        if self.processes:
-            return self._await(gen, jobs.runner().submit_lesson(jobs.lesson_comparison, cls,
-                                                                values))
-        return cls(**values).comparison()
+        """The trails, one compared value at a time (one job each, the next asked only once
+        the last is in), or None when a newer request or a closed tab made them pointless:
+        then the values not yet asked are never asked."""
+        param = cls.compare_param
+        assert param is not None
+        trails: Trails = []
+        for v in cls.compare_values:
+            if self._stale(gen):
+                return None
+            one = {**values, param: v}
+            if not self.processes:
+                trails += cls(**values).comparison([v])
+                continue
+            self.asked += 1
+            run = self._await(gen, jobs.runner().submit_lesson(jobs.lesson_compare_run, cls,
+                                                               one))
+            if run is None:
+                return None
+            trails += run
+        return trails
+
+    def _stale(self, gen: int) -> bool:
+        return gen != self.generation or self._stop
 
     def _await(self, gen: int, future: Future) -> Trails | None:
         while True:
             try:
                 return future.result(timeout=0.1)
             except TimeoutError:
-                if gen != self.generation or self._stop:
+                if self._stale(gen):
                     future.cancel()  # stops it only if it has not started
                     return None
