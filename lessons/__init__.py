@@ -6,6 +6,7 @@ from .core.lesson import Lesson
 from .disk_2d import Disk2D
 from .energy_cbf import EnergyCBF
 from .human_replay import HumanReplay
+from .iso_15066 import Iso15066
 from .many_obstacles import ManyObstacles
 from .phase_plane import PhasePlane
 from .puma_wrist import PumaWrist
@@ -14,7 +15,7 @@ from .sampled_data import SampledData
 
 REGISTRY: dict[str, type[Lesson]] = {
     cls.id: cls for cls in (PhasePlane, Disk2D, PumaWrist, EnergyCBF, HumanReplay, SampledData,
-                            ManyObstacles, RobustMargins)
+                            ManyObstacles, RobustMargins, Iso15066)
 }
 
 

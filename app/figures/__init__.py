@@ -27,7 +27,7 @@ from lessons.core.lesson import Lesson
 
 from ..runs import show_value
 from .arms import draw_fig6, draw_fig7, draw_fig8, draw_fig9, draw_fig13, draw_fig14
-from .beyond import draw_deadlock, draw_robust_price
+from .beyond import draw_deadlock, draw_iso, draw_robust_price
 from .common import DPI, FigureSpec, Runs
 from .planar import draw_fig3, draw_fig4, draw_fig5
 
@@ -62,6 +62,10 @@ FIGURES: tuple[FigureSpec, ...] = (
                "d_max toward the wall: the nominal CBF goes through it, the worst-case and "
                "ISSf margins keep it clear; the price is the distance kept.", draw_robust_price,
                beyond="Lesson 8 · disturbance and robust margins"),
+    FigureSpec(0, "iso-15066", "lesson09_iso_progress", "Speed and separation monitoring "
+               "after ISO/TS 15066 against the CBF of eq. (17) at the same protective "
+               "distance, and power and force limiting: task cycles completed over time, and "
+               "over the person's pace.", draw_iso, beyond="Lesson 9 · ISO/TS 15066 and the CBF"),
 )
 
 

@@ -1,7 +1,8 @@
 """Each lesson's claims: the sentences its text and Study state as facts, with their checks.
 
     planar.py   lessons 1 and 2    arms.py   lessons 3 and 4    replay.py   lesson 5
-    sampled.py  lesson 6           recorded.py   the numbers of the last full check
+    sampled.py  lesson 6           iso.py   lesson 9              recorded.py   the numbers of the
+                                   last full check
 
 A lesson module imports its tuple of claims and renders its text with them
 (``lessons.core.claims.render``); these modules name lessons by id only, so they import no
