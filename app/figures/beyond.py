@@ -65,31 +65,32 @@ def draw_robust_price(fig: Figure, runs: Runs) -> str:
             f"{worst['h_min']:.2g} m.")
 
 
-ISO_PACES = (0.5, 0.75, 1.0, 1.5)
+ISO_PACES = (0.5, 1.0, 1.5)
 ISO_MODES = (("ssm", "SSM"), ("cbf", "CBF, same S_p"), ("pfl", "PFL, hands"))
 
 
 def draw_iso(fig: Figure, runs: Runs) -> str:
-    """Lesson 9: task progress over time for each mode, and progress over the person's pace
-    for SSM and the CBF (a hollow marker where the mode's own rule is broken)."""
+    """Lesson 9: task progress over time for each mode, and the share of the undisturbed task
+    done over the person's pace for SSM and the CBF (runs at another pace last another time;
+    a hollow marker where the mode's own rule is broken)."""
     over_time, pace = fig.subplots(1, 2)
     for i, (mode, name) in enumerate(ISO_MODES):
         h = runs.get("iso-15066", mode=mode).history
         over_time.plot(h["t"], h["progress"], color=palette(i), lw=1.6, label=name)
     for i, (mode, name) in enumerate(ISO_MODES[:2]):
         ms = [runs.get("iso-15066", mode=mode, speed=s).metrics() for s in ISO_PACES]
-        pace.plot(ISO_PACES, [m["progress"] for m in ms], "-", color=palette(i), lw=1.6,
+        pace.plot(ISO_PACES, [m["efficiency"] for m in ms], "-", color=palette(i), lw=1.6,
                   label=name)
         for s, m in zip(ISO_PACES, ms, strict=True):
             holds = m["within_tolerance"] == 1.0
-            pace.plot([s], [m["progress"]], "o", color=palette(i),
+            pace.plot([s], [m["efficiency"]], "o", color=palette(i),
                       markerfacecolor=palette(i) if holds else "white")
     over_time.set_xlabel("time t [s]")
     over_time.set_ylabel("line cycles completed")
-    pace.set_xlabel("replay speed of the person (× the recorded pace)")
-    pace.set_ylabel("line cycles completed (hollow: the mode's rule broken)")
+    pace.set_xlabel("the person's replay speed [× recorded]")
+    pace.set_ylabel("share of the undisturbed task (hollow: rule broken)")
     finish(over_time, "progress on the shipped recording", fontsize=8)
-    finish(pace, "progress over the person's pace", fontsize=8)
+    finish(pace, "over the person's pace", fontsize=8)
     fig.suptitle("Lesson 9 · ISO/TS 15066 SSM, the CBF at the same S_p, and PFL")
     ssm, cbf = (runs.get("iso-15066", mode=m).metrics() for m in ("ssm", "cbf"))
     return (f"On the shipped recording SSM completes {ssm['progress']:.2f} cycles and stops "
