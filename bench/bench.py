@@ -5,7 +5,9 @@
 For each lesson: headless runs with its defaults give the whole-step cost and the real-time
 factor (simulated seconds per second: model, filter, integration, recording), the best of
 ``--repeat`` runs, both in wall time and in this process's CPU time (on a shared machine the
-CPU figure is the steadier one; the project asks for a real-time factor of at least 20). The
+CPU figure is the steadier one; the project asks for a real-time factor of at least 20
+through ``cbf-lab run``, whose cost is the run plus its CSV: the line ``cbf-lab run (steps +
+CSV)`` and the closing summary table quote it). The
 QPs the run posed are captured and replayed twice: through ``SafetyFilter.solve`` (exact
 shortcuts first, clarabel when needed) and straight into clarabel (every step a real QP);
 a QP with a cone (lesson 4's discrete energy condition) is replayed the same way. Medians and
@@ -29,9 +31,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from app.runs import run_csv  # noqa: E402
 from lessons import REGISTRY  # noqa: E402
 from lessons.core.params import ParamSet  # noqa: E402
 from lessons.core.safety_filter import SafetyFilter  # noqa: E402
+
+RTF_TARGET = 20.0  # simulated seconds per CPU second, every lesson with its defaults
 
 
 class Recorder:
@@ -73,12 +78,19 @@ def _replay(calls, force_qp: bool) -> list[float]:
     return out
 
 
-def _timed_run(cls, values) -> tuple[object, float, float]:
-    """(lesson, wall s, CPU s) of one whole headless run."""
+def _timed_run(cls, values) -> tuple[object, float, float, float]:
+    """(lesson, wall s, CPU s, CPU s of its CSV) of one whole headless run: ``cbf-lab run``
+    does the same two things (``app.runs``), so run + CSV is that command's cost."""
     lesson = cls(**values)
     w0, c0 = time.perf_counter(), time.process_time()
     lesson.run()
-    return lesson, time.perf_counter() - w0, time.process_time() - c0
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    c1 = time.process_time()
+    run_csv(lesson)
+    return lesson, wall, cpu, time.process_time() - c1
+
+
+SUMMARY: list[tuple[str, int, float, float, float]] = []  # label, steps, µs/step, RTF, RTF+CSV
 
 
 def bench_lesson(lesson_id: str, assignments: list[str], repeat: int = 3) -> None:
@@ -87,6 +99,7 @@ def bench_lesson(lesson_id: str, assignments: list[str], repeat: int = 3) -> Non
     runs = [_timed_run(cls, values) for _ in range(repeat)]
     lesson = runs[0][0]
     wall, cpu = min(r[1] for r in runs), min(r[2] for r in runs)
+    with_csv = min(r[2] + r[3] for r in runs)
     n = lesson.n_steps
     sim = n * lesson.p["dt"]
     with Recorder() as rec:
@@ -97,6 +110,9 @@ def bench_lesson(lesson_id: str, assignments: list[str], repeat: int = 3) -> Non
     print(f"\n{label}  ({n} steps of {lesson.p['dt'] * 1e3:g} ms; statuses {counts})")
     print(f"  whole step  cpu {cpu / n * 1e6:8.2f} µs  real-time factor {sim / cpu:6.1f}   "
           f"(wall {wall / n * 1e6:8.2f} µs, {sim / wall:6.1f})")
+    print(f"  cbf-lab run (steps + CSV)  cpu real-time factor {sim / with_csv:6.1f}"
+          f"{'' if sim / with_csv >= RTF_TARGET else f'   below the target of {RTF_TARGET:g}'}")
+    SUMMARY.append((label, n, cpu / n * 1e6, sim / cpu, sim / with_csv))
     if calls:
         coned = any(kw.get("cone") is not None for _, _, kw, _ in calls)
         kind = "with a cone" if coned else "shortcut"
@@ -110,13 +126,27 @@ def bench_lesson(lesson_id: str, assignments: list[str], repeat: int = 3) -> Non
 # condition.
 VARIANTS = {"energy-cbf": [["ghosts=false"], ["ghosts=false", "mode=kinematic"],
                            ["ghosts=false", "condition=discrete"],
-                           ["ghosts=false", "condition=discrete", "gamma=1000"]],
+                           ["ghosts=false", "condition=discrete", "gamma=1000"],
+                           ["ghosts=false", "robot=panda"],
+                           ["ghosts=false", "robot=panda", "condition=continuous"],
+                           ["robot=panda"], ["ghosts=false", "robot=ur5"]],
             "phase-plane": [["condition=discrete"]],
+            # Other arms (lessons/robots/catalog.py): a 7-DoF arm's step, one arm, no ghosts
+            "puma-wrist": [["robot=panda"], ["robot=xarm7"], ["robot=ur5"]],
             "sampled-data": [["condition=discrete"]],
-            "human-replay": [["condition=continuous"]],
+            "human-replay": [["condition=continuous"], ["robot=panda"]],
             "many-obstacles": [["count=5"], ["count=5", "system=double"],
                                ["count=5", "system=double", "gamma=4"], ["count=5", "dt=0.001"]],
             "disk-2d": [["filter=apf"]]}
+
+
+def print_summary() -> None:
+    """One line per run: the real-time factors side by side (CPU time, best of the repeats)."""
+    print(f"\nreal-time factor (CPU), target >= {RTF_TARGET:g} through cbf-lab run")
+    print(f"  {'run':44s} {'steps':>6s} {'µs/step':>8s} {'steps':>7s} {'+CSV':>7s}")
+    for label, n, us, rtf, rtf_csv in SUMMARY:
+        flag = "" if rtf_csv >= RTF_TARGET else "  <"
+        print(f"  {label[:44]:44s} {n:6d} {us:8.1f} {rtf:7.1f} {rtf_csv:7.1f}{flag}")
 
 
 def main() -> None:
@@ -131,6 +161,7 @@ def main() -> None:
         bench_lesson(lesson_id, args.set, args.repeat)
         for extra in VARIANTS.get(lesson_id, []) if not args.set else []:
             bench_lesson(lesson_id, extra, args.repeat)
+    print_summary()
     if not args.no_table:
         from qp_record import RUNS, record
         from qp_table import print_table

@@ -164,11 +164,15 @@ class Barrier:
             raise NotImplementedError(f"{type(self).__name__}: no discrete row for a "
                                       f"{self.curvature} barrier on {type(system).__name__}")
         T = cond.period
-        phi, gamma = system.zoh(T)
-        h = self.value(x)
-        dh = self.gradient(x)
-        return Row(self.name, h, float(dh @ (phi @ x - x)) / T, (dh @ gamma) / T,
-                   cond.allowance(h))
+        phi, gamma = system.zoh_lists(T)
+        xs = x.tolist()
+        h, dh = self.value_gradient(xs)
+        # ∂h/∂x (Φx - x) and ∂h/∂x Γ, in plain floats (a handful of products)
+        lf = sum([di * (sum([p * xj for p, xj in zip(row, xs, strict=True)]) - xi)
+                  for di, row, xi in zip(dh, phi, xs, strict=True)])
+        lg = [sum([di * g[j] for di, g in zip(dh, gamma, strict=True)]) / T
+              for j in range(len(gamma[0]))]
+        return Row(self.name, h, lf / T, lg, cond.allowance(h))
 
 
 # -- the double integrator's four barriers, eq. (5) --------------------------------------------
@@ -240,9 +244,9 @@ class UpperPositionBraking(Barrier):
 
     def discrete_row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
         """Exact for the held input: h >= floor at every instant of the next period."""
-        h = self.value(x)
-        u, slope = braking_bound(self.p_max - x[0], x[1], -self.u_min, cond.period,
-                                 cond.floor(h))
+        p, v = x.tolist()
+        h = self.value_gradient([p, v])[0]
+        u, slope = braking_bound(self.p_max - p, v, -self.u_min, cond.period, cond.floor(h))
         return _bound_row(self.name, h, cond, u, slope, 1.0)
 
 
@@ -272,9 +276,9 @@ class LowerPositionBraking(Barrier):
 
     def discrete_row(self, system: ControlAffine, x: np.ndarray, cond: Condition) -> Row:
         """h1's bound for the mirrored cart (p -> -p, v -> -v, u -> -u)."""
-        h = self.value(x)
-        u, slope = braking_bound(x[0] - self.p_min, -x[1], self.u_max, cond.period,
-                                 cond.floor(h))
+        p, v = x.tolist()
+        h = self.value_gradient([p, v])[0]
+        u, slope = braking_bound(p - self.p_min, -v, self.u_max, cond.period, cond.floor(h))
         return _bound_row(self.name, h, cond, -u, slope, -1.0)
 
 

@@ -48,6 +48,9 @@ class UpperPositionHOCBF(Barrier):
     def gradient(self, x: np.ndarray) -> np.ndarray:
         return np.array([-self.alpha1, -1.0])
 
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        return self.alpha1 * (self.p_max - x[0]) - x[1], [-self.alpha1, -1.0]
+
 
 @dataclass(frozen=True)
 class LowerPositionHOCBF(Barrier):
@@ -63,6 +66,9 @@ class LowerPositionHOCBF(Barrier):
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         return np.array([self.alpha1, 1.0])
+
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        return self.alpha1 * (x[0] - self.p_min) + x[1], [self.alpha1, 1.0]
 
 
 def infeasible_upper(p: np.ndarray, v: np.ndarray, p_max: float, u_min: float,

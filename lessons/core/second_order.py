@@ -44,3 +44,14 @@ class SecondOrder(Barrier):
         grad = self.inner.gradient(p)
         # ∇²h = 2I for the squared distance
         return np.concatenate([2.0 * v + self.gamma * grad, grad])
+
+    def value_gradient(self, x: list[float]) -> tuple[float, list[float]]:
+        """ψ and its gradient in plain floats (``value`` and ``gradient`` written out)."""
+        d = len(x) // 2
+        c = self.inner.center.tolist()
+        e = [a - b for a, b in zip(x[:d], c, strict=True)]
+        grad = [2.0 * a for a in e]
+        v = x[d:]
+        h = (sum([g * w for g, w in zip(grad, v, strict=True)])
+             + self.gamma * (sum([a * a for a in e]) - self.inner.radius**2))
+        return h, [2.0 * w + self.gamma * g for w, g in zip(v, grad, strict=True)] + grad

@@ -41,6 +41,7 @@ class LinearSystem(ControlAffine):
         self.B = np.array(B, dtype=float).reshape(len(self.A), -1)
         self.n, self.m = self.B.shape
         self._zoh: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._zoh_lists: dict[float, tuple[list[list[float]], list[list[float]]]] = {}
         # the nonzeros of A (i, j, a_ij) and of each column of B (i, b_ij), for ``lie``
         self._A_nz = [(i, j, a) for (i, j), a in np.ndenumerate(self.A) if a != 0.0]
         self._B_nz = [[(i, b) for i, b in enumerate(col) if b != 0.0] for col in self.B.T.tolist()]
@@ -66,6 +67,14 @@ class LinearSystem(ControlAffine):
         if found is None:
             found = self._zoh[dt] = _zoh(self.A.tobytes(), self.B.tobytes(), self.n, self.m,
                                          float(dt))
+        return found
+
+    def zoh_lists(self, dt: float) -> tuple[list[list[float]], list[list[float]]]:
+        """``zoh`` as nested lists of plain floats (the discrete rows' arithmetic)."""
+        found = self._zoh_lists.get(dt)
+        if found is None:
+            phi, gamma = self.zoh(dt)
+            found = self._zoh_lists[dt] = (phi.tolist(), gamma.tolist())
         return found
 
     def step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
