@@ -445,6 +445,11 @@ def report(doc: dict[str, Any], workers: int) -> str:
         out.append(f"server CPU: {doc['server_cpu_pct']:.0f}% of a core = "
                    f"{doc['server_cpu_pct'] / tabs:.1f}% per tab ({parts}); target <= 5% "
                    f"(lessons 1-3), <= 12% (4-5)")
+        # The job pool computes the class's comparison runs once (the cache shares them), so
+        # its share per tab shrinks with the class: what each further tab costs is the rest.
+        pool = doc["cpu_by_role"].get("job pool", 0.0)
+        out.append(f"  per playing tab without the job pool: "
+                   f"{(doc['server_cpu_pct'] - pool) / tabs:.1f}% of a core")
     out.append(f"bench client CPU: {doc['bench_cpu_pct']:.0f}% of a core (same machine)")
     if doc["placement"]:
         out.append("tabs per worker: " + ", ".join(f":{k} {v}"

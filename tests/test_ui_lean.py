@@ -122,8 +122,8 @@ def test_a_growing_trail_sends_only_its_tail_and_keeps_finished_chunks(server):
         old = [c.handle for c in trail.chunks]
         r.update(Scene([Polyline("trail", points=full[:400] + 0.5, trail=True)], extent=2.0))
         assert all(h._impl.removed for h in old)
-        assert len(trail.chunks) <= 1 and np.allclose(trail.chunks[0].handle.points[0, 0],
-                                                      full[0] + 0.5)
+        first = trail.chunks[0].handle.points if trail.chunks else trail.tail.points
+        assert len(trail.chunks) <= 1 and np.allclose(first[0, 0], full[0] + 0.5)
     finally:
         r.clear()
 

@@ -34,9 +34,9 @@ from collections.abc import Callable
 from lessons.core.lesson import Lesson
 
 # Frames a second of a tab where something moves. Every frame redraws the scene and wakes
-# viser's event loop; 24 still moves smoothly (a film's rate; replays export at 20) and costs
-# a fifth less server CPU per playing tab than 30.
-FPS = 24.0
+# viser's event loop, so a playing tab's server CPU is nearly proportional to it: 20 (the rate
+# replays export at) still moves smoothly and costs a sixth less than 24, a third less than 30.
+FPS = 20.0
 IDLE_PERIOD = 0.25  # a tab where nothing moves draws this often (a wake-up draws at once)
 STEP_BUDGET = 0.5  # share of a frame the simulation may use before it slows down instead
 SEEK_BUDGET = 0.6  # share of a frame a seek may use (the rest draws the fast-forward)

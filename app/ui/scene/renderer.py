@@ -27,7 +27,7 @@ ROOT = "/lesson"
 # While a run plays, lines already drawn (the trails) are updated this often, not every frame:
 # their tails are the biggest per-frame updates, and a trail a few frames behind its marker
 # is not noticed while the marker itself moves every frame.
-TRAIL_PERIOD = 0.1
+TRAIL_PERIOD = 0.2
 
 
 @dataclass

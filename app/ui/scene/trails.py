@@ -28,8 +28,10 @@ from lessons.core.scene import Polyline
 from . import geometry as geo
 
 # Thinned points per smallest finished chunk. Every new node costs the server far more than a
-# longer tail (viser builds each handle's type hints afresh), so chunks are finished rarely.
-CHUNK = 48
+# longer tail (viser builds each handle's type hints afresh; at 48 points, finishing chunks
+# was a tenth of a playing tab's server CPU), so chunks are finished rarely: the tail, a few
+# kB, is resent only every ``renderer.TRAIL_PERIOD`` while a run plays.
+CHUNK = 128
 FANOUT = 8  # chunks of one size that merge into one of the next size
 TOLERANCE = 0.003  # of the scene extent: path length per kept point
 _HIDDEN = np.zeros((1, 2, 3), np.float32)

@@ -2,24 +2,27 @@
 
 Three kinds of refresh, each on its own clock (``time.monotonic`` seconds):
 
-- the clock and the timeline: ten times a second (a few hundred bytes);
+- the clock and the timeline: five times a second (a few hundred bytes; each push costs the
+  server more in viser's property checks than in bytes);
 - the charts: on a *byte budget*. viser resends a chart's every series whole on each push
   (as float64; there is no append), so a push of B bytes makes the next one due after
   ``B / PLOT_BYTES_PER_S`` seconds, at least ``PLOT_PERIOD`` and at most ``PLOT_MAX_PERIOD``.
-  Short runs and the start of long ones refresh four times a second; a tab's charts cost
-  about ``PLOT_BYTES_PER_S`` at most, however many series a lesson plots (a push bigger than
-  ``PLOT_MAX_PERIOD``'s worth, many series near the end of a long run, still waits no longer);
-- HTML read-outs (QP table, metrics, legend): five times a second; viser drops an unchanged
+  Short runs and the start of long ones refresh twice a second (each push rebuilds every
+  series from the history: four a second were a tenth of a playing tab's server CPU); a
+  tab's charts cost about ``PLOT_BYTES_PER_S`` at most, however many series a lesson plots
+  (a push bigger than ``PLOT_MAX_PERIOD``'s worth, many series near the end of a long run,
+  still waits no longer);
+- HTML read-outs (QP table, metrics, legend): three times a second; viser drops an unchanged
   text, so a paused tab sends nothing.
 """
 
 from __future__ import annotations
 
-CLOCK_PERIOD = 0.1
-PLOT_PERIOD = 0.25
+CLOCK_PERIOD = 0.2
+PLOT_PERIOD = 0.5
 PLOT_MAX_PERIOD = 2.5
 PLOT_BYTES_PER_S = 50_000
-TEXT_PERIOD = 0.2
+TEXT_PERIOD = 0.33
 TEXT_AFTER_REDRAW = 0.05  # a redrawn scene gets its legend and read-outs this soon
 
 
