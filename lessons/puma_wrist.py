@@ -158,6 +158,10 @@ class PumaWrist(RobotLesson):
         self.box = ((-p["qdot_max"], p["qdot_max"]) if self.puma  # the article's box
                     else box(self.robot, p["qdot_max"]))
         self.filter.set_box(*self.box)
+        self._tight = False
+        if not self.puma:  # q beyond these is within one step of a joint limit
+            self._near_lo = self.robot.q_min - self.box[0] * p["dt"]
+            self._near_hi = self.robot.q_max - self.box[1] * p["dt"]
         self.target = np.array(p["target"], dtype=float)
 
     def u_desired(self) -> np.ndarray:
@@ -174,10 +178,17 @@ class PumaWrist(RobotLesson):
 
     def _limits(self) -> None:
         """Another arm than the PUMA also keeps its joints inside the model's range: the box
-        shrinks so that one step cannot cross a limit."""
-        dt, (lo, hi) = self.p["dt"], self.box
-        self.filter.set_box(np.minimum(np.maximum(lo, (self.robot.q_min - self.q) / dt), 0.0),
-                            np.maximum(np.minimum(hi, (self.robot.q_max - self.q) / dt), 0.0))
+        shrinks so that one step cannot cross a limit (only within one step of a limit does
+        it differ from the velocity box, so only there is it computed)."""
+        q = self.q
+        if (q < self._near_lo).any() or (q > self._near_hi).any():
+            dt, (lo, hi) = self.p["dt"], self.box
+            self.filter.set_box(np.minimum(np.maximum(lo, (self.robot.q_min - q) / dt), 0.0),
+                                np.maximum(np.minimum(hi, (self.robot.q_max - q) / dt), 0.0))
+            self._tight = True
+        elif self._tight:
+            self.filter.set_box(*self.box)
+            self._tight = False
 
     def row(self) -> Row:
         """Eq. (9)-(11): the clearance barrier on the wrist, J_h = 2(p - p_obs)ᵀJ(q)."""

@@ -252,6 +252,7 @@ class Session:
         with self.lock:
             pb = self.playback
             before = Before(pb.finished, pb.playing, pb.target)
+            values = dict(self.lesson.p)
             try:
                 check_budget(type(self.lesson), {**self.lesson.p, **changes})
                 restarted = self.lesson.set(**changes)
@@ -260,6 +261,9 @@ class Session:
                 self._show_params(changes)  # the controls go back to the lesson's values
                 return False
             self.notifier.clear()
+            # The lesson may change more than asked (a robot switch loads its scene): show all.
+            changes = {**changes, **{n: v for n, v in self.lesson.p.items()
+                                     if n not in changes and values.get(n) != v}}
             self._changed(changes, restarted, before)
             return True
 

@@ -107,7 +107,8 @@ def loaded(name: str) -> LoadedArm:
         s = SHIPPED[name]
         return load_arm(name, erd_robots() / s.urdf, (str(ur5_package_root().parent),),
                         s.locked, s.tool)
-    return load_arm(Path(name).stem, Path(name), (str(Path(name).parent),))
+    # package://NAME/... meshes resolve in any folder above the file that holds NAME/
+    return load_arm(Path(name).stem, Path(name), tuple(str(p) for p in Path(name).parents))
 
 
 def title(name: str) -> str:
