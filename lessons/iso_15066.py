@@ -20,7 +20,7 @@ from .claims import text as claims_text
 from .claims.iso import ISO_15066 as CLAIMS
 from .core.conditions import Condition
 from .core.distance_barrier import BrakingDistance
-from .core.iso_pfl import BODY_REGIONS, braking_room, permitted_speed
+from .core.iso_pfl import BODY_REGIONS, braking_room, moving_mass, permitted_speed
 from .core.iso_ssm import Separation, directed_speed
 from .core.lesson import Lesson, Plot
 from .core.params import Param
@@ -60,6 +60,9 @@ class Iso15066(HumanReplay):
               "monitoring (ssm), the CBF of eq. (17) at SSM's protective distance (cbf), or "
               "power and force limiting as a CBF on the contact speed (pfl)", kind="choice",
               choices=MODES, resets=True),
+        Param("ssm_response", "stop", "what SSM does with the room it has: stop below S_p "
+              "(stop), or also scale the task's speed down so that S_p at that speed fits the "
+              "separation (scale)", kind="choice", choices=("stop", "scale")),
         Param("v_h", 1.6, "human speed toward the robot assumed in S_h (ISO 13855's walking "
               "speed)", "m/s", min=0.0, max=3.0, label="v_h"),
         Param("T_r", 0.15, "reaction time: from a separation below S_p to the robot starting "
@@ -75,8 +78,9 @@ class Iso15066(HumanReplay):
               label="Z_r"),
         Param("body_region", "hand", "the body region a contact would hit (pfl; ISO/TS "
               "15066 Annex A)", kind="choice", choices=tuple(BODY_REGIONS)),
-        Param("robot_mass", 8.5, "effective robot mass m_R: half the moving mass (the UR5 "
-              "model's 17 kg) plus payload", "kg", min=0.5, max=100.0, label="m_R"),
+        Param("robot_mass", 0.0, "effective robot mass m_R; 0: half the moving mass of the "
+              "arm's model (8.5 kg for the UR5), no payload", "kg", min=0.0, max=100.0,
+              label="m_R"),
         *_inherited(),
     )
     plots = (
@@ -102,8 +106,8 @@ class Iso15066(HumanReplay):
         return ("t", "sep", "s_p", "h", "rule", "scale", "progress", "stopped", "moving", "ddot",
                 "d_min", "closest", "obstacle_x", "obstacle_y", "obstacle_z", "ee_x", "ee_y",
                 "ee_z", "ee_cmd_x", "ee_cmd_y", "ee_cmd_z", "ee_ref_x", "ee_ref_y",
-                "ee_ref_z", *(f"q{i}" for i in range(1, 7)), "uncontrolled", "reason",
-                "filter_us")
+                "ee_ref_z", *(f"q{i}" for i in range(1, self._joints() + 1)), "uncontrolled",
+                "reason", "filter_us")
 
     # -- setup --------------------------------------------------------------------------------
     def _setup(self) -> None:
@@ -112,15 +116,17 @@ class Iso15066(HumanReplay):
         self.scale = 1.0  # the phase's rate as a fraction of the nominal
         self.stopping: np.ndarray | None = None  # SSM: joint braking rates while stopped
         self.stops = 0
+        self.slow = 1.0  # SSM's speed scaling of the task (1: none)
         self._prev_sep = math.inf
-        self.free = SafetyFilter(6, 0, -1.0, 1.0)  # SSM: QP (18) with the joint bounds only
+        self.free = SafetyFilter(self.nv, 0, -1.0, 1.0)  # SSM: QP (18), joint bounds only
+        self.m_r = self.p["robot_mass"] or moving_mass(self.robot.model) / 2
 
     def _configure(self) -> None:
         p = self.p
         self.omega = 2 * math.pi / p["line_period"]
         self.v_task = p["line_half_length"] * self.omega
         self.sep = Separation(p["v_h"], p["T_r"], p["T_s"], p["C"], p["Z_d"], p["Z_r"])
-        self.v_permitted = permitted_speed(p["body_region"], p["robot_mass"])
+        self.v_permitted = permitted_speed(p["body_region"], self.m_r)
         names = tuple(c.name for c in self.robot.control_points)
         radii = self.robot.radii
         self.d_s = self.sep.matched_distance(self.v_task, p["a_max"])
@@ -145,7 +151,7 @@ class Iso15066(HumanReplay):
         """The phase waits for a robot held back; it halts in a protective stop."""
         e = float(np.linalg.norm(ee - self.reference(t_eff)[0]))
         keep_up = min(max((E_STOP - e) / (E_STOP - E_GO), 0.0), 1.0)
-        self.scale = 0.0 if self.stopping is not None else keep_up
+        self.scale = 0.0 if self.stopping is not None else keep_up * self.slow
         self.phase += self.p["dt"] * self.omega * self.scale
 
     # -- one control step -------------------------------------------------------------------------
@@ -157,8 +163,9 @@ class Iso15066(HumanReplay):
         P, J, drift, vel = kinematics
         H, u_ref = self._objective(q_f, v_f, t_eff, kinematics)
         dt = p["dt"]
-        lo = np.maximum(-p["qddot_max"], (-p["qdot_max"] - self.v_cmd) / dt)
-        hi = np.minimum(p["qddot_max"], (p["qdot_max"] - self.v_cmd) / dt)
+        vmax = np.minimum(p["qdot_max"], self.qdot_limit)
+        lo = np.maximum(-p["qddot_max"], (-vmax - self.v_cmd) / dt)
+        hi = np.minimum(p["qddot_max"], (vmax - self.v_cmd) / dt)
         self.filter.set_box(np.minimum(lo, hi), np.maximum(lo, hi))
         self.free.set_box(np.minimum(lo, hi), np.maximum(lo, hi))
         if p["mode"] == "ssm":
@@ -188,11 +195,15 @@ class Iso15066(HumanReplay):
         d, _, n, _, _ = self.surface.gaps(P_a, vel_a, p_o, np.zeros(3))
         s_p = self.sep.protective(directed_speed(-n, vel_a))
         self.h_points = d - s_p
+        scaling = self.p["ssm_response"] == "scale"
+        if scaling:  # the speed whose S_p still fits: S_p(v) = S at v = (S - S_p(0))/(T_r + T_s/2)
+            room = float((d.min() - self.sep.at_rest) / (self.sep.T_r + 0.5 * self.sep.T_s))
+            self.slow = min(max(room / self.v_task, 0.0), 1.0)
         if self.stopping is None and np.any(d < s_p):
             self.stopping = np.abs(self.v_cmd) / self.p["T_s"]
             self.stops += 1
         elif self.stopping is not None and not self.v_cmd.any() \
-                and np.all(d > self.sep.protective(self.v_task)):
+                and np.all(d > self.sep.protective(0.0 if scaling else self.v_task)):
             self.stopping = None
         self.live.extra = {"separation [m]": float(d.min()), "S_p [m]": float(s_p.min()),
                            **{f"{k} [m]": v for k, v in self.sep.parts(0.0).items()}}
@@ -252,6 +263,7 @@ class Iso15066(HumanReplay):
         out["d_min"] = float(h["sep"].min())
         out["h_min"] = float(h["h"].min())
         out["v_permitted"] = self.v_permitted
+        out["robot_mass"] = self.m_r
         out["S_p_at_rest"] = self.sep.at_rest
         out["d_s"] = self.d_s
         onsets = judged if self.p["mode"] == "pfl" else np.zeros(0)

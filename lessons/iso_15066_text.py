@@ -25,9 +25,11 @@ to 1.6 m/s, the walking speed ISO 13855 tells integrators to assume, $T_r$ = 0.1
 0.1 s actuation delay and a sample, $T_s$ = 0.1 s. Whenever $S < S_p$ at any control point,
 the lesson triggers a protective stop: every joint brakes to rest in $T_s$ and the task's clock
 halts. It resumes once the arm is at rest and the separation exceeds $S_p$ at the task's
-speed. If the person is no faster than $v_h$, the arm is at rest before the separation falls
-below $C + Z_d + Z_r$: that is SSM's rule here, checked while the arm moves. Contact with a
-standing robot is not what SSM forbids.
+speed. With `ssm_response = scale` the monitor also slows the task to the speed whose $S_p$
+still fits the separation, $v = (S - S_p(0))/(T_r + T_s/2)$, and stops only below $S_p$ (and
+resumes above $S_p(0)$). If the person is no faster than $v_h$, the arm is at rest before the
+separation falls below $C + Z_d + Z_r$: that is SSM's rule here, checked while the arm
+moves. Contact with a standing robot is not what SSM forbids.
 
 **The CBF at the same protective distance (`cbf`).** Eq. (17) keeps
 $h = d - \dot d^2/(2a_{max}) \ge 0$ on the closing branch, with $d = S - d_s$. Its safety
@@ -73,8 +75,9 @@ it within 3 cm, slows beyond, and halts at 10 cm or in a protective stop. So `pr
 the line cycles the arm really traced, whatever held it back.
 
 **What the comparison shows.** {{claim:iso-progress}} {{claim:iso-stopped}}
-{{claim:iso-distance}} {{claim:iso-sweep}} Neither method passes through the box while it
-sits on the line: the gain comes from the minutes the person is near but not in the way.
+{{claim:iso-scale}} {{claim:iso-distance}} {{claim:iso-sweep}} Neither method passes through
+the box while it sits on the line: the gain comes from the minutes the person is near but not
+in the way.
 
 **Where each promise ends.** {{claim:iso-fast}} A CBF guarantees what its input can deliver;
 SSM's stop only needs the arm to halt. {{claim:iso-still}} {{claim:iso-pfl}}

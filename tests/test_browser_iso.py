@@ -29,6 +29,6 @@ def test_iso_15066_deep_link_renders_and_the_mode_switch_acts(open_app):  # noqa
     _wait(lambda: session.lesson.done and session.lesson.p["mode"] == "pfl", timeout=60,
           what="the PFL run to finish")
     m = session.lesson.metrics()
-    assert m["v_permitted"] == pytest.approx(permitted_speed("hand", 8.5))
+    assert m["v_permitted"] == pytest.approx(permitted_speed("hand", m["robot_mass"]))
     _save(page, "ui-iso-15066.png")
     assert not session.notifier.errors

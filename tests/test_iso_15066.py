@@ -18,6 +18,7 @@ from lessons.core.iso_pfl import (
     BODY_REGIONS,
     braking_room,
     contact_energy,
+    moving_mass,
     permitted_speed,
     reduced_mass,
 )
@@ -37,6 +38,14 @@ def test_protective_distance_by_hand():
     assert np.allclose(SEP.protective(np.array([0.0, 1.0])), [0.48, 0.48 + 0.2])
     with pytest.raises(ValueError):
         Separation(v_h=-1.0, T_r=0.1, T_s=0.1)
+
+
+def test_the_moving_mass_is_the_models_less_its_base():
+    lesson = Iso15066(duration=0.1)
+    masses = [i.mass for i in lesson.robot.model.inertias]
+    assert moving_mass(lesson.robot.model) == pytest.approx(sum(masses) - masses[0])
+    assert lesson.m_r == pytest.approx(16.994 / 2, abs=1e-3)  # the UR5 URDF's six links
+    assert Iso15066(duration=0.1, robot_mass=20.0).m_r == 20.0
 
 
 def test_matched_cbf_distance_by_hand():
@@ -136,7 +145,17 @@ def test_api_runs_the_lesson():
         assert r.status_code == 200, r.text
         body = r.json()
         metrics = body["summary"]
-        assert metrics["v_permitted"] == pytest.approx(permitted_speed("hand", 8.5))
+        assert metrics["robot_mass"] == pytest.approx(8.5, abs=0.01)  # half the UR5's 17 kg
+        assert metrics["v_permitted"] == pytest.approx(permitted_speed("hand",
+                                                                       metrics["robot_mass"]))
         assert {"progress", "time_stopped", "d_min", "within_tolerance"} <= set(metrics)
         bad = client.post("/api/lessons/iso-15066/runs", json={"params": {"T_s": 0.0}})
         assert bad.status_code == 422 and "T_s" in bad.text
+
+
+@pytest.mark.parametrize("mode", ("ssm", "cbf", "pfl"))
+def test_every_mode_runs_on_a_seven_joint_arm(mode):
+    lesson = Iso15066(robot="panda", mode=mode, duration=1.0)
+    lesson.run()
+    assert "q7" in lesson.history.index and lesson.metrics()["within_tolerance"] == 1.0
+    assert lesson.m_r == pytest.approx(moving_mass(lesson.robot.model) / 2)

@@ -1,5 +1,5 @@
 """Claims of lesson 9 (ISO/TS 15066 beside the CBF). Its runs cost a few seconds each; the
-claims share twelve."""
+claims share thirteen."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ FAST_SSM, FAST_CBF = run(ISO, mode="ssm", speed=1.5), run(ISO, speed=1.5)
 STILL = run(ISO, mode="ssm", v_h=0.0)
 CHEST = run(ISO, mode="pfl", body_region="chest")
 HARD = run(ISO, a_max=6.0)  # lesson 5's braking
+SCALE = run(ISO, mode="ssm", ssm_response="scale")
 
 
 def _gain(a: float, b: float) -> float:
@@ -44,6 +45,17 @@ ISO_15066 = (
           lambda n, tol: (larger(n["ts"], n["tc"], "seconds without progress, SSM vs CBF"),
                           below(n["n"], 4.0, "protective stops")),
           ""),
+    Claim("iso-scale", ISO,
+          "Scaling SSM's speed down instead of stopping changes little here: {p:.2f} cycles, "
+          "{ts:.1f} s without progress. While the person is within $S_p$ of a standing arm "
+          "({s0:.2f} m), no speed is slow enough.",
+          (SCALE, CBF),
+          lambda ms: {"p": ms[0]["progress"], "ts": ms[0]["time_stopped"],
+                      "s0": ms[0]["S_p_at_rest"], "cbf": ms[1]["progress"],
+                      "r": ms[0]["rule_margin"]},
+          lambda n, tol: (larger(n["cbf"], n["p"], "cycles, CBF vs SSM scaling"),
+                          holds(tol, n["r"], "SSM's rule margin, scaling [m]")),
+          "ISO/TS 15066"),
     Claim("iso-distance", ISO,
           "As safe, and differently so: SSM lets the person bring the box right up to the "
           "stopped arm (closest {ds:.3f} m, the corner inside a link's sphere), which the "

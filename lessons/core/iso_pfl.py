@@ -69,6 +69,12 @@ def contact_energy(region: str) -> float:
     return (TRANSIENT_FACTOR * r.force_qs) ** 2 / (2.0 * r.k)
 
 
+def moving_mass(model) -> float:
+    """The mass of every body a Pinocchio model moves (all but the fixed base) [kg]: twice the
+    m_R of Annex A.3 for an arm without payload."""
+    return float(sum(inertia.mass for inertia in model.inertias[1:]))
+
+
 def braking_room(v_max: float, a_max: float) -> float:
     """v_max² / (2 a_max): how far inside the contact point the shifted eq. (17) places its
     boundary, so that h >= 0 at contact means a closing speed of at most v_max."""
