@@ -16,7 +16,7 @@ import threading
 import time
 import warnings
 import weakref
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import viser
@@ -57,6 +57,8 @@ class SessionRegistry:
         self.lesson_id = lesson_id
         self.api_url = api_url
         self.start_after = start_after
+        # the page address's query from a client's websocket handshake (``gate.link_of``)
+        self.link_of: Callable[[viser.ClientHandle], str | None] = lambda client: None
         self.sessions: dict[int, Session] = {}
         self._gone: set[int] = set()
         self._lock = threading.Lock()
@@ -65,7 +67,8 @@ class SessionRegistry:
     def connect(self, client: viser.ClientHandle) -> Session | None:
         try:
             session = Session(client, self.lesson_id, registry=self.registry,
-                              api_url=self.api_url, start_after=self.start_after)
+                              api_url=self.api_url, start_after=self.start_after,
+                              link=self.link_of(client))
         except Exception:  # one broken tab must not affect the server
             log.exception("could not start a session for client %s", client.client_id)
             return None
@@ -164,6 +167,7 @@ def build_server(host: str = "127.0.0.1", port: int = 8080, *,
     apply_theme(server.gui)
     sessions = SessionRegistry(registry, lesson_id, api_url, start_after)
     _REGISTRIES[server] = sessions
+    sessions.link_of = lambda client: _link_of(server, client)
     server.on_client_connect(sessions.connect)
     server.on_client_disconnect(sessions.disconnect)
     front.on_upload_refused = lambda conn, name, text: _upload_refused(
@@ -194,6 +198,14 @@ def _no_share_tunnel(server: viser.ViserServer) -> None:
         return None
 
     server.request_share_url = refused  # type: ignore[method-assign]
+
+
+def _link_of(server: viser.ViserServer, client: viser.ClientHandle) -> str | None:
+    """The query of the page that opened this client's websocket (its ``cbf-link`` cookie),
+    or None (no such cookie: not CBF Lab's page, or the connection is gone)."""
+    live = getattr(server._websock_server, "_live_connections", {})
+    request = getattr(live.get(getattr(client, "client_id", None)), "request", None)
+    return gate.link_of(request.headers) if request is not None else None
 
 
 def _upload_refused(server: viser.ViserServer, sessions: SessionRegistry, connection: Any,

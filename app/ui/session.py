@@ -3,7 +3,7 @@
 Public surface (what a face, a tool or a test may call):
 
     Session(client, lesson_id=None, *, registry=None, start_loop=True, api_url=None,
-            start_after=START_AFTER_S)
+            start_after=START_AFTER_S, link=None)
     session.lock                     the RLock guarding the lesson (hold it to read state)
     session.lesson                   the open lesson (``playback.lesson``)
     session.open_lesson(lesson_id)
@@ -27,8 +27,10 @@ recomputing, waiting for the page), ``view`` (renderer, backdrop, camera), ``she
 ``files`` (uploads, downloads, replays).
 
 A lesson opens *waiting* and plays once the page says its text has rendered (or after
-``start_after`` seconds: clients without the page script). Every accepted edit asks
-``edits.py`` whether the run on screen must be recomputed.
+``start_after`` seconds: clients without the page script). ``link`` is the page address's
+query from the websocket handshake: the tab is built on the lesson it names
+(``session_page.py``). Every accepted edit asks ``edits.py`` whether the run on screen must
+be recomputed. Files, Study checks and the sweep are thin hand-overs (``session_work.py``).
 
 Threads. viser calls GUI and scene callbacks on its thread pool; the frame loop runs on its
 own thread (``playback.FrameLoop``, resting while nothing moves); job results arrive on the
@@ -48,22 +50,22 @@ import viser
 
 import lessons
 from lessons.core.lesson import Lesson
-from lessons.core.params import ParamError
 from lessons.core.scene import Polyline
 
-from .bridge import PageActions, PageBridge, link_query, link_values
+from .bridge import PageActions, PageBridge
 from .edits import Before, check_budget, recompute_to, scene_params
 from .files import Refused, TabFiles
 from .frames import FrameDrawer
 from .jobs.study_checks import TabStudy
 from .jobs.tab_jobs import TabJobs
 from .notifier import Notifier
-from .playback import STEP_BUTTON_S, FrameLoop, Playback
+from .playback import FrameLoop, Playback
 from .scene.drag import parameter_drags
 from .scene.view import SceneView
+from .session_page import PAGE_START_AFTER_S, PageSide, linked_lesson
+from .session_work import TabWork
 from .widgets.panels import LessonPanels, PanelActions
 from .widgets.shell import QP_RESERVE_PX, Shell, ShellActions
-from .widgets.study_panel import StudyPanel
 from .widgets.style import apply_theme
 
 log = logging.getLogger(__name__)
@@ -71,7 +73,7 @@ log = logging.getLogger(__name__)
 START_AFTER_S = 4.0  # a tab whose page never says it rendered starts playing after this
 
 
-class Session:
+class Session(PageSide, TabWork):
     """The state and loop of one client. ``client`` needs ``gui``, ``scene`` and ideally
     ``camera``, ``add_notification``, ``atomic`` and ``send_file_download`` (a viser
     ClientHandle has them all)."""
@@ -79,15 +81,19 @@ class Session:
     def __init__(self, client: viser.ClientHandle, lesson_id: str | None = None, *,
                  registry: Mapping[str, type[Lesson]] | None = None,
                  start_loop: bool = True, api_url: str | None = None,
-                 start_after: float = START_AFTER_S) -> None:
+                 start_after: float = START_AFTER_S, link: str | None = None) -> None:
         self.client = client
         self.registry = dict(registry or lessons.REGISTRY)
         self.lock = threading.RLock()
-        self.start_after = start_after
+        # a handshake with the page's link cookie: the page script is there and says ready
+        self.start_after = start_after if link is None else max(start_after,
+                                                                PAGE_START_AFTER_S)
         self.opened = 0  # lessons opened so far: the page's ready names the one it rendered
         self._scene_params: frozenset[str] = frozenset()
         apply_theme(client.gui)
-        first = lesson_id or next(iter(self.registry))
+        lesson, self._linked, refused = linked_lesson(
+            self.registry, lesson_id or next(iter(self.registry)), link)
+        first = lesson.id
         with self.lock:
             self.notifier = Notifier(client, on_stop=lambda: self.playback.halt())
             self.view = SceneView(client, *parameter_drags(
@@ -108,8 +114,9 @@ class Session:
                  "back": self._step_back}, self._unknown_lesson))
             self.frames = FrameDrawer(client, self.view, self.shell)
             self.panels: LessonPanels | None = None
-            self.playback = Playback(self.registry[first]())
-            self._open(self.playback.lesson)
+            self.playback = Playback(lesson)
+            self._open(lesson)
+            self._link_refused(refused)
         self.loop = FrameLoop(self.tick, name=f"cbf-session-{getattr(client, 'client_id', '?')}",
                               idle=lambda: self.frames.idle(self.playback))
         self.frames.wake = self.loop.wake
@@ -143,6 +150,7 @@ class Session:
                 return
             try:
                 self._open(self.registry[lesson_id]())
+                self._linked = None  # the tab's link named another lesson
             except Exception as exc:
                 self.notifier.fail(exc, "Could not open the lesson")
 
@@ -166,46 +174,6 @@ class Session:
         self.jobs.request_comparison(lesson)
         self._show_state()
         self.redraw()
-
-    def _show_state(self) -> None:
-        assert self.panels is not None
-        self.bridge.show(self.opened, not self.playback.waiting,
-                         link_query(self.lesson.id, self.lesson.params.changed_text()),
-                         self.panels.log_slider_labels)
-
-    def _apply_link(self, values: dict[str, str]) -> None:
-        """Parameters a page address carries (``&gamma=20``), read and validated like typed
-        values; the valid ones apply together, the others are named in one notice."""
-        with self.lock:
-            good, bad = link_values(self.lesson.params, values)
-            if good:
-                self.apply(good)
-            if bad:
-                self.notifier.notify("Some parameters of the link were not used",
-                                     "\n".join(bad), color="yellow")
-
-    def _unknown_lesson(self, asked: str) -> None:
-        """The address names a lesson that does not exist (a typo in a link)."""
-        with self.lock:
-            self.notifier.notify(f"There is no lesson {asked!r}",
-                                 f"Known lessons: {', '.join(self.registry)}. Showing "
-                                 f"{self.lesson.title} instead.", color="yellow")
-
-    def _page_ready(self, opened: str) -> None:
-        """The page rendered the text of opening ``opened``: if it is still the open lesson,
-        its run starts."""
-        with self.lock:
-            if opened == str(self.opened) and self.playback.start():
-                self._show_state()
-                self._invalidate()
-
-    def _fit(self, width: float) -> None:
-        with self.lock:
-            self.shell.fit(width)
-
-    def _step_back(self) -> None:
-        with self.lock:
-            self.seek(max(0.0, self.playback.target - STEP_BUTTON_S))
 
     def _panel_actions(self) -> PanelActions:
         return PanelActions(on_change=lambda name, value: self.apply({name: value}),
@@ -288,58 +256,6 @@ class Session:
     def _show_params(self, names: Iterable[str]) -> None:
         if self.panels is not None:
             self.panels.show_values(self.lesson.p, names)
-
-    # -- files and background jobs --------------------------------------------------------------
-    def upload(self, name: str, filename: str, content: bytes) -> bool:
-        """A file for path parameter ``name``; a refusal keeps the current run and file."""
-        with self.lock:
-            return self.files.upload(self.lesson, name, filename, content, self.apply)
-
-    def download(self, kind: str) -> bool:
-        """Send the run so far to the browser as a CSV or JSON file, written by a worker
-        (``downloads.py``); False while one is being written."""
-        with self.lock:
-            return self.files.download(self.lesson, kind)
-
-    def export_replay(self) -> bool:
-        """Build the whole run's offline HTML replay and send it; False if one is underway."""
-        with self.lock:
-            return self.files.export_replay(self.lesson)
-
-    # -- study ----------------------------------------------------------------------------------
-    def check_exercise(self, exercise_id: str, prediction: str) -> bool:
-        """Check a prediction for an exercise of the open lesson in the background (Study
-        tab); False, and the reason shown, if it cannot be checked now."""
-        with self.lock:
-            return self.study.check(self.lesson.id, exercise_id, prediction)
-
-    def reset_study(self) -> None:
-        with self.lock:
-            self.study.reset(self.lesson.id)
-
-    def _study_panel(self, lesson_id: str) -> StudyPanel | None:
-        panel = self.panels.study if self.panels is not None else None
-        return panel if panel is not None and panel.lesson_id == lesson_id else None
-
-    def start_sweep(self) -> bool:
-        """Start "find where it breaks" in the background; False if it cannot start now."""
-        with self.lock:
-            try:
-                panel = self.panels.sweep if self.panels is not None else None
-                return self.jobs.start_sweep(self.lesson, panel)
-            except ParamError as err:
-                self.notifier.notify(f"{err.name}: cannot sweep", err.message, color="red")
-                return False
-
-    def _on_trails(self, on: bool) -> None:
-        with self.lock:
-            self.view.renderer.show_trails = on
-            self._invalidate()
-
-    def _on_compare(self, on: bool) -> None:
-        with self.lock:
-            self.jobs.set_compare(on, self.lesson)
-            self._invalidate()
 
     # -- frames --------------------------------------------------------------------------------
     def tick(self, frame_s: float) -> None:

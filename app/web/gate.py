@@ -10,6 +10,11 @@ a request before it is served. CBF Lab needs one:
 * the page (``/`` and ``/index.html``) is viser's own, with CBF Lab's stylesheet and script
   (``app/web/static``) linked in its head; those files are served under ``/cbf-lab/`` from a
   fixed table, never from a path the URL names;
+* the page's first script puts its address's query in the ``cbf-link`` cookie before viser
+  opens its websocket, so the handshake carries it (``link_of``) and a tab opened by a deep
+  link (``/?lesson=energy-cbf``) builds that lesson first (viser cuts the query off the
+  websocket's address, and the page script's own ``boot`` message comes only once the first
+  GUI is there);
 * ``/cbf-lab/health`` answers 200, for a supervisor or a proxy to probe a worker;
 * a request whose ``Host`` names none of the server's own names nor an ``--allowed-origin``
   host is refused 403 (DNS rebinding: another site's name pointed at this machine);
@@ -31,6 +36,7 @@ import http
 import importlib.resources
 import logging
 import threading
+import urllib.parse
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -55,6 +61,12 @@ HEAD_LINKS = (f'<link rel="stylesheet" href="{PREFIX}app.css">'
 # viser's own page relies on inline scripts.
 PAGE_HEADERS = {"Content-Security-Policy": "frame-ancestors 'self'",
                 "X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer"}
+# Runs first in the page, before viser's script opens the websocket: the handshake then
+# carries the address's query (at most 2000 characters, percent-encoded).
+LINK_COOKIE = "cbf-link"
+LINK_SCRIPT = ('<script>document.cookie="' + LINK_COOKIE + '="+encodeURIComponent('
+               'location.search.slice(1,2001))+";path=/;SameSite=Strict";</script>')
+MAX_LINK = 2000
 ProcessRequest = Callable[[Any, Request], Response | None]
 READ_HEADERS = ("Origin", "Host", "Upgrade", "Accept-Encoding", "Connection")
 MAX_SEGMENT = 255  # characters of one path segment (a file name's limit)
@@ -101,6 +113,7 @@ class Gate:
         if name not in self._files:
             if name == "index.html":
                 page = _viser_index()
+                page = page.replace(b"<head>", b"<head>" + LINK_SCRIPT.encode(), 1)
                 page = page.replace(b"</head>", HEAD_LINKS.encode() + b"</head>", 1)
             else:
                 page = _static(name)
@@ -161,6 +174,18 @@ class Gate:
                 "Content-Type": "text/html; charset=utf-8", "Content-Length": str(len(body)),
                 "Cache-Control": "no-store", **PAGE_HEADERS}), body)
         return _plain(http.HTTPStatus.UNAUTHORIZED, "this class needs its password\n")
+
+
+def link_of(headers: Any) -> str | None:
+    """The page address's query a websocket handshake carries in the ``cbf-link`` cookie
+    (untrusted: cut to ``MAX_LINK`` characters; the session reads it like the page's
+    ``boot``); None without one (a client that is not CBF Lab's page)."""
+    for header in headers.get_all("Cookie") if headers is not None else ():
+        for part in str(header).split(";"):
+            name, eq, value = part.strip().partition("=")
+            if eq and name == LINK_COOKIE:
+                return urllib.parse.unquote(value[:3 * MAX_LINK])[:MAX_LINK]
+    return None
 
 
 def _plain(status: http.HTTPStatus, text: str) -> Response:

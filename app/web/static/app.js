@@ -11,6 +11,10 @@
  *                                    (sent again every second until data-started says N)
  *   key     {key}                    space / reset / step / back, outside text fields
  *
+ * The address's query also travels in the "cbf-link" cookie, set by the page's first script
+ * (app/web/gate.py) and kept on the address here: a websocket handshake carries it, so a
+ * session is built on the linked lesson from the start.
+ *
  * It also names the tab, names sliders and number boxes for screen readers ("γ [1/s] = 5"),
  * keeps the address bar on the open lesson (?lesson=ID&..., once boot has read it), hides
  * the index box of logarithmic sliders (whose number box above shows the real value), keeps
@@ -79,7 +83,12 @@
     const query = el.getAttribute("data-query");
     if (booted && query && /^[\w=&.,%+:-]*$/.test(query)) {
       const want = query ? "?" + query : location.pathname;
-      if (location.search !== (query ? "?" + query : "")) history.replaceState(null, "", want);
+      if (location.search !== (query ? "?" + query : "")) {
+        history.replaceState(null, "", want);
+        // the websocket of a reconnect carries the address in this cookie (see gate.py)
+        document.cookie = "cbf-link=" + encodeURIComponent(query.slice(0, 2000)) +
+          ";path=/;SameSite=Strict";
+      }
     }
     const open = el.getAttribute("data-open");
     const started = el.getAttribute("data-started");
