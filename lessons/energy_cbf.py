@@ -117,6 +117,12 @@ ghost hits the obstacle while the green one stays clear, or let the sweep find w
 filter breaks; then switch the condition to *discrete*. The chart "h for several γ" runs the
 solid robot's mode: set the mode to *kinematic* to see Figure 8, *energy* for Figure 9. The
 equation panel evaluates each term of the energy condition live.
+
+**Another arm.** With the `robot` parameter the lesson simulates that arm with its own link
+inertias (and rotor inertia where its model has some). The models of example-robot-data have
+none, so their light wrists couple strongly to the heavier links, the velocity loop gets
+modes far faster than its gains suggest, and the held step costs the continuous condition
+more; those arms start under the discrete condition.
 """
 
 

@@ -72,6 +72,11 @@ assumption that the arm tracks the command exactly; lesson 4 drops it.
 to *target*: the wrist then follows a resolved-rate law toward the orange target (drag it too),
 and the filter bends that motion around the obstacle. Turn the filter off to see the collision
 it prevents. {{claim:pw-fig6}}
+
+**Your robot.** The `robot` parameter puts another arm in the PUMA's place (a Universal Robots
+arm, the Franka Panda, a Kinova Jaco, a Unitree Z1, an xArm 7, or from the command line a URDF
+of your own). The protected point is then its tool flange, which every joint moves; the scene
+comes placed for that arm, and its joints stay inside the model's position and velocity limits.
 """
 
 # The article's wrist scene, shared by lessons 3 and 4 (the companion code's defaults).
