@@ -127,3 +127,22 @@ def test_a_local_serial_arm_loads_with_its_continuous_joint_as_revolute(tmp_path
     assert (arm.model.nq, arm.model.nv) == (2, 2)
     assert arm.model.upperPositionLimit[0] == pytest.approx(2 * np.pi)
     assert catalog.LOCAL.register(str(path)) == str(path.resolve())
+
+
+@pytest.mark.parametrize("name", ("panda", "z1"))
+def test_lesson_5_control_points_jacobians_and_drift_match_finite_differences(name):
+    """Every control sphere of another arm (lesson 5): J of its centre and J̇q̇ against the
+    change of its position and of J q̇ along q̇."""
+    from lessons.robots.cobot_arms import make_cobot
+
+    cobot = make_cobot(name)
+    q, v = _pose(name, 3)
+    P, J, drift, vel = cobot.points(q, v)
+    eps = 1e-6
+    fd = np.stack([(cobot.points(q + eps * e, v)[0] - cobot.points(q - eps * e, v)[0])
+                   / (2 * eps) for e in np.eye(q.size)], axis=2)
+    np.testing.assert_allclose(J, fd, atol=1e-7)
+    np.testing.assert_allclose(vel, np.einsum("kij,j->ki", J, v), atol=1e-12)
+    jv = [np.einsum("kij,j->ki", cobot.points(q + s * eps * v, v)[1], v) for s in (1, -1)]
+    np.testing.assert_allclose(drift, (jv[0] - jv[1]) / (2 * eps), atol=1e-6)
+    assert cobot.control_points[-1].name == "tool" and len(P) == len(cobot.control_points)
