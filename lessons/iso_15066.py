@@ -92,7 +92,7 @@ class Iso15066(HumanReplay):
     )
     compare_param = "speed"
     compare_values = (0.5, 1.0, 1.5)
-    compare_signal = "progress"
+    compare_signal = "sep"  # the separation at each pace of the person
     sweep_values = (0.5, 0.75, 1.0, 1.5)
     sweep_metric = "rule_margin"  # "find where it breaks": each rule over the pace
     sweep_variants = {"SSM": {"mode": "ssm"}, "CBF": {"mode": "cbf"}}

@@ -20,6 +20,7 @@ from lessons.core.scene import Element, Group, Polyline, Robot, Scene
 
 from .drag import DragControls, DragHandler, LimitsFor
 from .elements import Context, Spec, element_specs, legend_entries
+from .poses import set_pose
 from .robot import RobotView
 from .trails import Trail, trail_style
 
@@ -28,6 +29,7 @@ ROOT = "/lesson"
 # their tails are the biggest per-frame updates, and a trail a few frames behind its marker
 # is not noticed while the marker itself moves every frame.
 TRAIL_PERIOD = 0.2
+POSES = frozenset({"position", "wxyz"})
 
 
 @dataclass
@@ -193,7 +195,10 @@ class SceneRenderer:
         for key, value in spec.live.items():
             if key in node.live and _same(node.live[key], value):
                 continue
-            setattr(node.handle, key, value)
+            if key in POSES:
+                set_pose(node.handle, key, value)  # changed: no second comparison in viser
+            else:
+                setattr(node.handle, key, value)
             node.live[key] = value
         return node.handle
 

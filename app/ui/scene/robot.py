@@ -21,6 +21,7 @@ from viser.transforms import SO3
 
 from lessons.core.scene import Robot
 
+from .poses import set_pose
 from .urdf import Tint, add_urdf, load_urdf
 
 if TYPE_CHECKING:
@@ -92,13 +93,14 @@ class JointPoser:
             if self._last[k] is not None and (a == self._last[k] or j.type == "fixed"):
                 continue
             axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), float)
+            # the angle changed, so the pose did: queued without viser's allclose (poses.py)
             if j.type == "prismatic":
-                frame.wxyz = self.rot0[k]
-                frame.position = self.pos0[k] + self.R0[k] @ (axis * a)
+                set_pose(frame, "wxyz", self.rot0[k])
+                set_pose(frame, "position", self.pos0[k] + self.R0[k] @ (axis * a))
             else:
-                frame.wxyz = quat_mul(self.rot0[k], axis_quat(axis, a))
+                set_pose(frame, "wxyz", quat_mul(self.rot0[k], axis_quat(axis, a)))
                 if self._last[k] is None:
-                    frame.position = self.pos0[k]
+                    set_pose(frame, "position", self.pos0[k])
             self._last[k] = a
             sent += 1
         return sent
