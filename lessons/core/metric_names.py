@@ -40,6 +40,17 @@ WORDS: dict[str, str] = {
     "uncontrolled_steps": "steps with a row no input changes",
     "samples": "filter samples",
     "filter_us_p99": "filter time, 99th percentile [µs]",
+    "progress": "task cycles completed",
+    "efficiency": "share of the undisturbed task done",
+    "time_stopped": "time without task progress [s]",
+    "protective_stops": "protective stops",
+    "rule_margin": "the mode's rule, smallest margin [m]",
+    "v_permitted": "permitted contact speed v_max [m/s]",
+    "robot_mass": "effective robot mass m_R [kg]",
+    "S_p_at_rest": "S_p of a standing arm [m]",
+    "d_s": "the CBF's safety distance d_s [m]",
+    "contacts": "contacts begun",
+    "contact_speed": "fastest closing speed at a contact [m/s]",
 }
 
 
