@@ -191,3 +191,30 @@ def test_a_paused_tab_receives_about_nothing():
         stop_server(srv)
     assert paused < 500, f"a paused tab received {paused} B in 2 s"
     assert playing > 10 * max(paused, 100)  # ... while a playing one keeps receiving
+
+
+def test_a_pose_written_directly_is_the_one_viser_s_setter_would_send(server):
+    """``set_pose`` skips viser's allclose but must store and queue what the setter does."""
+    from app.ui.scene.poses import set_pose
+
+    api = server.scene
+    mine, theirs = api.add_frame("/pose_a"), api.add_frame("/pose_b")
+    sent: list = []
+    queue = api._queue_scene_message
+    api._queue_scene_message = lambda msg: (sent.append(msg), queue(msg))
+    try:
+        set_pose(mine, "position", np.array([1.0, 2.0, 3.0]))
+        theirs.position = np.array([1.0, 2.0, 3.0])
+        set_pose(mine, "wxyz", (0.0, 1.0, 0.0, 0.0))
+        theirs.wxyz = (0.0, 1.0, 0.0, 0.0)
+    finally:
+        api._queue_scene_message = queue
+    assert np.array_equal(mine.position, theirs.position)
+    assert np.array_equal(mine.wxyz, theirs.wxyz)
+    a, b, c, d = sent
+    assert (type(a), a.name, a.position) == (type(b), "/pose_a", b.position)
+    assert (type(c), c.name, c.wxyz) == (type(d), "/pose_a", d.wxyz)
+    with pytest.raises(ValueError):  # a wrong length goes to viser's setter, which refuses it
+        set_pose(mine, "position", (1.0, 2.0))
+    mine.remove()
+    theirs.remove()
