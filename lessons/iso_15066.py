@@ -193,8 +193,10 @@ class Iso15066(HumanReplay):
         P_a, vel_a = self._actual_points()
         p_o = self.estimator.estimate()[0]
         d, _, n, _, _ = self.surface.gaps(P_a, vel_a, p_o, np.zeros(3))
-        s_p = self.sep.protective(directed_speed(-n, vel_a))
+        v_r = directed_speed(-n, vel_a)
+        s_p = self.sep.protective(v_r)
         self.h_points = d - s_p
+        i = int(np.argmin(self.h_points))  # the point nearest to triggering a stop
         scaling = self.p["ssm_response"] == "scale"
         if scaling:  # the speed whose S_p still fits: S_p(v) = S at v = (S - S_p(0))/(T_r + T_s/2)
             room = float((d.min() - self.sep.at_rest) / (self.sep.T_r + 0.5 * self.sep.T_s))
@@ -205,8 +207,8 @@ class Iso15066(HumanReplay):
         elif self.stopping is not None and not self.v_cmd.any() \
                 and np.all(d > self.sep.protective(0.0 if scaling else self.v_task)):
             self.stopping = None
-        self.live.extra = {"separation [m]": float(d.min()), "S_p [m]": float(s_p.min()),
-                           **{f"{k} [m]": v for k, v in self.sep.parts(0.0).items()}}
+        self.live.extra = {"separation [m]": float(d[i]), "S_p [m]": float(s_p[i]),
+                           **{f"{k} [m]": v for k, v in self.sep.parts(v_r[i]).items()}}
         if self.stopping is None:
             return self.free.enforce(u_ref, [], H=H)
         dt = self.p["dt"]

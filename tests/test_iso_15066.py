@@ -101,6 +101,10 @@ def test_the_protective_stop_brakes_to_rest_in_T_s_and_holds_the_task():
     while lesson.stopping is None and lesson.step():
         pass
     assert lesson.stopping is not None and np.abs(lesson.v_cmd).max() > 0.05
+    live = lesson.live.extra  # the terms of S_p at the point that triggered, as the panel shows
+    assert live["separation [m]"] < live["S_p [m]"]
+    terms = ("S_h", "S_r", "S_s", "C", "Z_d", "Z_r")
+    assert sum(live[f"{k} [m]"] for k in terms) == pytest.approx(live["S_p [m]"])
     phase = lesson.phase
     for _ in range(round(lesson.p["T_s"] / lesson.p["dt"]) + 1):
         lesson.step()
