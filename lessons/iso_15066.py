@@ -117,6 +117,7 @@ class Iso15066(HumanReplay):
         self.stopping: np.ndarray | None = None  # SSM: joint braking rates while stopped
         self.stops = 0
         self.slow = 1.0  # SSM's speed scaling of the task (1: none)
+        self._ref_key: tuple[float, ...] | None = None
         self._prev_sep = math.inf
         self.free = SafetyFilter(self.nv, 0, -1.0, 1.0)  # SSM: QP (18), joint bounds only
         self.m_r = self.p["robot_mass"] or moving_mass(self.robot.model) / 2
@@ -134,18 +135,23 @@ class Iso15066(HumanReplay):
                   if p["mode"] == "pfl" else self.d_s)
         self.barrier = BrakingDistance(names, radii + offset, p["a_max"])
         self.surface = BrakingDistance(names, radii, p["a_max"])
+        self._shift, self._half_over_a = offset, 0.5 / p["a_max"]  # the mode's h from the gap
         self.condition = Condition.make(p["condition"], "linear", p["gamma"], p["dt"])
 
     # -- the task's clock -----------------------------------------------------------------------
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The line at the phase the task will have reached at t (at its present rate)."""
-        w = self.omega * self.scale
-        ph = self.phase + (t - self.t) * w
-        A = self.p["line_half_length"]
-        s, c = math.sin(ph), math.cos(ph)
-        x, y, z = self._center
-        return (np.array([x, y + A * s, z]), np.array([0.0, A * w * c, 0.0]),
-                np.array([0.0, -A * w * w * s, 0.0]))
+        key = (t, self.t, self.phase, self.scale)  # a step asks twice for the same instant
+        if key != self._ref_key:
+            w = self.omega * self.scale
+            ph = self.phase + (t - self.t) * w
+            A = self.p["line_half_length"]
+            s, c = math.sin(ph), math.cos(ph)
+            x, y, z = self._center
+            self._ref_key, self._ref = key, (np.array([x, y + A * s, z]),
+                                             np.array([0.0, A * w * c, 0.0]),
+                                             np.array([0.0, -A * w * w * s, 0.0]))
+        return self._ref
 
     def _advance(self, ee: np.ndarray, t_eff: float) -> None:
         """The phase waits for a robot held back; it halts in a protective stop."""
@@ -223,11 +229,10 @@ class Iso15066(HumanReplay):
         d, ddot, n, _, _ = self.surface.gaps(P_a, vel_a, p_true, v_true)
         i = int(np.argmin(d))
         w = max(-float(ddot[i]), 0.0)  # closing speed at the closest point
-        s_p = float(self.sep.protective(directed_speed(-n[i:i + 1], vel_a[i:i + 1]))[0])
-        shift = self.barrier.radii - self.surface.radii  # the mode's distance beyond contact
-        h = float(np.min(d - shift - np.minimum(ddot, 0.0) ** 2 * (0.5 / self.p["a_max"])))
+        s_p = float(self.sep.protective(-float(n[i] @ vel_a[i])))
+        h = float(np.min(d - self._shift - np.minimum(ddot, 0.0) ** 2 * self._half_over_a))
         sep = float(d[i])
-        moving = float(np.linalg.norm(vel_a, axis=1).max()) > MOVING
+        moving = float(np.einsum("ij,ij->i", vel_a, vel_a).max()) > MOVING * MOVING
         rule = self._rule(sep, h, w, moving)
         self._prev_sep = sep
         ee_ref = self.reference(self.t)[0]
