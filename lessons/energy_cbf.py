@@ -226,6 +226,7 @@ class EnergyCBF(RobotLesson):
         p = self.p
         if p["mode"] not in self.modes:  # switching mode with ghosts off: start that arm
             self._setup()
+        check_joints(p, ("qdot_des", "k_vel"), self.nv)  # live edits of another length
         self.K = np.array(p["k_vel"], dtype=float)
         self._check_stable()
         self.p_obs = np.array(p["obstacle"], dtype=float)

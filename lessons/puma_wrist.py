@@ -156,6 +156,7 @@ class PumaWrist(RobotLesson):
 
     def _configure(self) -> None:
         p = self.p
+        check_joints(p, ("qdot_des",), self.nv)  # a live edit of another length is refused
         self.condition = Condition.make("continuous", p["alpha"], p["gamma"], p["dt"])
         self.p_obs = np.array(p["obstacle"], dtype=float)
         self.r_sum = p["obstacle_radius"] + p["wrist_radius"]

@@ -80,6 +80,12 @@ def test_a_posture_for_another_arm_is_refused_by_name():
         PumaWrist(robot="panda", q0=(0.0,) * 6)
     with pytest.raises(ParamError, match="not allowed"):
         PumaWrist(robot="/etc/passwd")
+    for lesson, name in ((PumaWrist(), "qdot_des"), (EnergyCBF(), "k_vel")):
+        before = lesson.p[name]
+        with pytest.raises(ParamError, match=f"{name}: needs 6 numbers"):
+            lesson.set(**{name: (1.0, 2.0)})  # a live edit: refused, the run goes on
+        assert lesson.p[name] == before
+        lesson.step()
 
 
 @pytest.fixture(scope="module")
