@@ -277,6 +277,9 @@ class Iso15066(HumanReplay):
         out["contacts"] = float(len(onsets))
         out["contact_speed"] = float(np.sqrt(max(self.v_permitted**2 - 2 * self.p["a_max"]
                                                  * onsets.min(), 0.0))) if len(onsets) else 0.0
+        # Nothing judged (no contact began; the arm never moved): the rule's whole room, or
+        # for SSM the separation's excess over C + Z_d + Z_r, never below 0 (a standing arm
+        # keeps the rule by standing). Finite, so every face can print and serialize it.
         out["rule_margin"] = float(judged.min()) if len(judged) else (
-            room if self.p["mode"] == "pfl" else math.inf)
+            room if self.p["mode"] == "pfl" else max(out["d_min"] - self.sep.allowance, 0.0))
         return self.judged(out)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 
 import numpy as np
@@ -119,7 +120,6 @@ def test_ssm_breaks_its_rule_when_it_assumes_a_still_person():
     assert tol.margin(lesson.metrics()["rule_margin"], "v_h = 0").clear
 
 
-@pytest.mark.slow
 def test_the_cbf_gets_more_done_than_ssm_both_within_their_rules():
     ms = {}
     for mode in ("ssm", "cbf"):
@@ -130,6 +130,16 @@ def test_the_cbf_gets_more_done_than_ssm_both_within_their_rules():
     m = compared(ms["cbf"]["progress"], ms["ssm"]["progress"], "cycles, CBF vs SSM")
     assert m.verdict == "larger" and m.clear
     assert ms["ssm"]["time_stopped"] > ms["cbf"]["time_stopped"]
+
+
+def test_a_run_with_nothing_to_judge_reports_finite_numbers(tmp_path):
+    out = tmp_path / "run.json"  # one step: the arm has not moved, nothing touched
+    for mode in ("ssm", "pfl"):
+        assert main(["run", "iso-15066", "--set", f"mode={mode}", "--set", "duration=0.01",
+                     "--out", str(out)]) == 0
+        metrics = json.loads(out.read_text())["meta"]["metrics"]
+        assert all(math.isfinite(v) for v in metrics.values())
+        assert metrics["rule_margin"] >= 0 and metrics["within_tolerance"] == 1.0
 
 
 def test_cli_runs_the_lesson(capsys):
