@@ -120,13 +120,14 @@ class Iso15066(HumanReplay):
         self._ref_key: tuple[float, ...] | None = None
         self._prev_sep = math.inf
         self.free = SafetyFilter(self.nv, 0, -1.0, 1.0)  # SSM: QP (18), joint bounds only
-        self.m_r = self.p["robot_mass"] or moving_mass(self.robot.model) / 2
+        self._model_m_r = moving_mass(self.robot.model) / 2
 
     def _configure(self) -> None:
         p = self.p
         self.omega = 2 * math.pi / p["line_period"]
         self.v_task = p["line_half_length"] * self.omega
         self.sep = Separation(p["v_h"], p["T_r"], p["T_s"], p["C"], p["Z_d"], p["Z_r"])
+        self.m_r = p["robot_mass"] or self._model_m_r
         self.v_permitted = permitted_speed(p["body_region"], self.m_r)
         names = tuple(c.name for c in self.robot.control_points)
         radii = self.robot.radii
@@ -206,7 +207,7 @@ class Iso15066(HumanReplay):
         scaling = self.p["ssm_response"] == "scale"
         if scaling:  # the speed whose S_p still fits: S_p(v) = S at v = (S - S_p(0))/(T_r + T_s/2)
             room = float((d.min() - self.sep.at_rest) / (self.sep.T_r + 0.5 * self.sep.T_s))
-            self.slow = min(max(room / self.v_task, 0.0), 1.0)
+            self.slow = min(max(room / self.v_task, 0.0), 1.0) if self.v_task > 0 else 1.0
         if self.stopping is None and np.any(d < s_p):
             self.stopping = np.abs(self.v_cmd) / self.p["T_s"]
             self.stops += 1

@@ -46,7 +46,8 @@ def test_the_moving_mass_is_the_models_less_its_base():
     masses = [i.mass for i in lesson.robot.model.inertias]
     assert moving_mass(lesson.robot.model) == pytest.approx(sum(masses) - masses[0])
     assert lesson.m_r == pytest.approx(16.994 / 2, abs=1e-3)  # the UR5 URDF's six links
-    assert Iso15066(duration=0.1, robot_mass=20.0).m_r == 20.0
+    lesson.set(robot_mass=20.0)  # a live parameter: v_max follows at once
+    assert lesson.m_r == 20.0 and lesson.v_permitted == permitted_speed("hand", 20.0)
 
 
 def test_matched_cbf_distance_by_hand():
