@@ -57,7 +57,13 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("figures", help="regenerate the article's simulated figures (PNG + SVG)")
     s.add_argument("--out", type=Path, default=Path("figures"),
                    help="output directory (default figures/)")
+    s.add_argument("--only", type=_names, default=(), metavar="NAME[,NAME...]",
+                   help="only these figures, by file name (fig03_phase_plane) or lesson id")
     return ap
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(n.strip() for n in text.split(",") if n.strip())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -73,7 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if command == "sweep":
             return _sweep(args)
         if command == "figures":
-            return _figures(args.out)
+            return _figures(args.out, args.only)
         if command == "export":
             return _export(args)
         if command == "claims":
@@ -90,10 +96,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1
 
 
-def _figures(out: Path) -> int:
+def _figures(out: Path, only: Sequence[str] = ()) -> int:
     from .figures import generate  # matplotlib is only imported when figures are wanted
 
-    report = generate(out, progress=_progress_line(sys.stderr))
+    report = generate(out, progress=_progress_line(sys.stderr), only=only)
     for path in report.written:
         print(path)
     for fig, why in report.skipped:

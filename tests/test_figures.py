@@ -126,3 +126,21 @@ def test_missing_lessons_are_skipped_and_listed(tmp_path, monkeypatch):
     page = (tmp_path / "index.html").read_text()
     assert "Skipped" in page and "'disk-2d' is not in the registry" in page
     assert png_size(tmp_path / "fig03_phase_plane.png") == figures.FIGURES[0].pixels
+
+
+def test_only_draws_the_named_figures_and_refuses_an_unknown_name(tmp_path):
+    """``--only`` takes file names and lesson ids; an unknown name is refused before anything
+    is drawn, with the known names."""
+    assert [s.stem for s in figures.chosen(("disk-2d", "fig03_phase_plane"))] == [
+        "fig03_phase_plane", "fig04_disk_paths", "fig05_disk_h"]
+    r = subprocess.run([sys.executable, "-m", "app", "figures", "--only", "fig03_phase_plane",
+                        "--out", str(tmp_path / "a")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == sorted(
+        [*figures.FIGURES[0].files, "index.html"])
+    r = subprocess.run([sys.executable, "-m", "app", "figures", "--only", "fig99",
+                        "--out", str(tmp_path / "b")], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and "unknown figure 'fig99'" in r.stderr
+    assert "fig03_phase_plane" in r.stderr and not (tmp_path / "b").exists()

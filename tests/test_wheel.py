@@ -3,8 +3,11 @@ environment, and from a folder that is not the repository run every lesson brief
 figures command and ``serve``. Catches assets looked up beside the source tree, package data
 left out of the wheel, and anything an editable install hides.
 
-Slow (a fresh environment installs every dependency, from pip's cache when it is warm), so it
-builds once per test session.
+The fresh environment gets the wheel alone (``--no-deps``); its dependencies are read from the
+test environment's ``site-packages`` through a path file, which adds that folder to
+``sys.path`` without running its own path files, so the checkout's editable install stays out.
+``pip check`` then proves the wheel's declared requirements are met by the locked versions.
+Installing those again from scratch would only retest pip and cost minutes.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import re
 import signal
 import subprocess
 import sys
+import sysconfig
 import time
 from pathlib import Path
 
@@ -29,19 +33,39 @@ pytestmark = pytest.mark.wheel
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> Path:
-    """The ``bin`` folder of a fresh venv with only the built wheel (and its dependencies)."""
+    """The ``bin`` folder of a fresh venv holding the built wheel, its dependencies borrowed."""
     work = tmp_path_factory.mktemp("wheel")
     env = _env(work)  # with the checkout on PYTHONPATH, pip would find it "already installed"
+    locked = {**env, "PIP_CONSTRAINT": str(ROOT / "requirements.lock")}  # as the scripts do
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", str(ROOT), "-w",
-                    str(work)], check=True, capture_output=True, timeout=300,
-                   env={**env, "PIP_CONSTRAINT": str(ROOT / "requirements.lock")})
+                    str(work)], check=True, capture_output=True, timeout=300, env=locked)
     wheel = next(work.glob("cbf_lab-*.whl"))
     venv = work / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120, env=env)
-    locked = {**env, "PIP_CONSTRAINT": str(ROOT / "requirements.lock")}  # as the scripts do
-    subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)],
-                   check=True, capture_output=True, timeout=900, env=locked)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True,
+                   timeout=120, env=env)
+    python = venv / "bin" / "python"
+    site = subprocess.run([str(python), "-c", "import sysconfig; "
+                           "print(sysconfig.get_paths()['purelib'])"], check=True, text=True,
+                          capture_output=True, env=env).stdout.strip()
+    _borrow_site_packages(Path(site))
+    subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--ignore-installed",
+                    str(wheel)],
+                   check=True, capture_output=True, timeout=300, env=locked)
+    check = subprocess.run([str(python), "-m", "pip", "check"], capture_output=True, text=True,
+                           env=env, timeout=120)
+    assert check.returncode == 0, check.stdout + check.stderr
     return venv / "bin"
+
+
+def _borrow_site_packages(site: Path) -> None:
+    """Put the test environment's ``site-packages`` on the fresh venv's path (first, by name)
+    with its path files (Pinocchio's ``cmeel.pth`` adds its own prefix), all but the editable
+    install of the checkout."""
+    ours = Path(sysconfig.get_paths()["purelib"])
+    (site / "00-test-dependencies.pth").write_text(f"{ours}\n")
+    for pth in ours.glob("*.pth"):
+        if not pth.name.startswith("__editable__"):
+            (site / pth.name).write_text(pth.read_text())
 
 
 def _env(tmp: Path) -> dict[str, str]:
@@ -73,7 +97,10 @@ def test_every_lesson_runs_from_any_folder(installed, tmp_path, lesson_id):
 
 
 def test_figures_and_serve_work_from_the_wheel(installed, tmp_path):
-    r = subprocess.run([str(installed / "cbf-lab"), "figures", "--out", str(tmp_path / "f")],
+    # one figure proves matplotlib and the lessons' assets work from the wheel; all of them
+    # are test_figures.py's (from the checkout)
+    r = subprocess.run([str(installed / "cbf-lab"), "figures", "--only", "fig03_phase_plane",
+                        "--out", str(tmp_path / "f")],
                        capture_output=True, text=True, cwd=tmp_path, env=_env(tmp_path),
                        timeout=300)
     assert r.returncode == 0, r.stderr

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import html
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -114,18 +114,33 @@ def render(spec: FigureSpec, runs: Runs, out: Path) -> Entry:
     return Entry(spec, note, commands, time.perf_counter() - t0)
 
 
+def chosen(only: Sequence[str] = ()) -> tuple[FigureSpec, ...]:
+    """The figures named in ``only`` by file name (``fig03_phase_plane``) or by lesson id
+    (``disk-2d``), in the index's order; all of them when ``only`` is empty. An unknown name
+    is a KeyError that lists the known ones."""
+    known = {s.stem for s in FIGURES} | {s.lesson for s in FIGURES}
+    unknown = [name for name in only if name not in known]
+    if unknown:
+        raise KeyError(f"unknown figure {unknown[0]!r}; known: "
+                       f"{', '.join(s.stem for s in FIGURES)} or a lesson id")
+    return tuple(s for s in FIGURES if not only or s.stem in only or s.lesson in only)
+
+
 def generate(out: Path | str = "figures",
-             progress: Callable[[int, int, str], None] | None = None) -> Report:
-    """Write every figure whose lesson is registered, and index.html listing them.
-    ``progress(n, total, label)`` is told before each figure is made (some take seconds)."""
+             progress: Callable[[int, int, str], None] | None = None,
+             only: Sequence[str] = ()) -> Report:
+    """Write every figure whose lesson is registered (or those ``only`` names, see
+    ``chosen``), and index.html listing them. ``progress(n, total, label)`` is told before
+    each figure is made (some take seconds)."""
     t0 = time.perf_counter()
+    specs = chosen(only)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report, runs = Report(), Runs()
-    for n, spec in enumerate(FIGURES, 1):
+    for n, spec in enumerate(specs, 1):
         label = spec.name
         if progress is not None:
-            progress(n, len(FIGURES), f"{label} ({spec.lesson})")
+            progress(n, len(specs), f"{label} ({spec.lesson})")
         if spec.lesson not in REGISTRY:
             report.skipped.append((label, f"lesson {spec.lesson!r} is not in the registry"))
             continue
