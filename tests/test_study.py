@@ -26,6 +26,9 @@ EXPECTED = {
     ("sampled-data", "delay"): "only the discrete one",
     ("human-replay", "predictor"): "it collides",
     ("human-replay", "clearance"): "γ = 1",
+    ("iso-15066", "more"): "the CBF",
+    ("iso-15066", "still"): "it is broken",
+    ("iso-15066", "chest"): "it keeps clear",
 }
 CHEAP = [k for k in EXPECTED if k[0] not in ("human-replay",)]
 
