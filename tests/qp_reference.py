@@ -18,22 +18,49 @@ def solve_qp_enumerate(H: np.ndarray, r: np.ndarray, C: np.ndarray, d: np.ndarra
                        tol: float = 1e-9) -> np.ndarray | None:
     m = len(r)
     n_con = len(d)
+    opposite = np.array([[np.array_equal(ci, -cj) for cj in C] for ci in C]).reshape(n_con, -1)
     best = None
     for size in range(0, min(m, n_con) + 1):
-        for act in itertools.combinations(range(n_con), size):
-            Ca = C[list(act)]
-            K = np.block([[H, -Ca.T], [Ca, np.zeros((size, size))]])
-            rhs = np.concatenate([H @ r, d[list(act)]])
-            try:
-                sol = np.linalg.solve(K, rhs)
-            except np.linalg.LinAlgError:
-                continue
-            u, lam = sol[:m], sol[m:]
-            if np.all(C @ u - d >= -tol * (1 + np.abs(d))) and np.all(lam >= -tol):
-                cost = 0.5 * (u - r) @ H @ (u - r)
-                if best is None or cost < best[0] - 1e-12:
-                    best = (cost, u)
+        combos = list(itertools.combinations(range(n_con), size))
+        sets = np.array(combos, dtype=int).reshape(len(combos), size)
+        # a lower and an upper bound of one input both active: a singular KKT matrix
+        pairs = [opposite[sets[:, a], sets[:, b]]
+                 for a, b in itertools.combinations(range(size), 2)]
+        if pairs:
+            sets = sets[~np.any(pairs, axis=0)]
+        if len(sets) == 0:
+            continue
+        U, lam = _kkt_points(H, r, C, d, sets)
+        ok = np.all(U @ C.T - d >= -tol * (1 + np.abs(d)), axis=1) & np.all(lam >= -tol, axis=1)
+        for u in U[ok]:
+            cost = 0.5 * (u - r) @ H @ (u - r)
+            if best is None or cost < best[0] - 1e-12:
+                best = (cost, u)
     return None if best is None else best[1]
+
+
+def _kkt_points(H, r, C, d, sets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The equality-constrained optimum (u, multipliers) of every active set of one size,
+    solved as one batch of KKT systems; a singular system gives NaN (never feasible)."""
+    m, size = len(r), sets.shape[1]
+    Ca = C[sets]  # (n, size, m)
+    K = np.zeros((len(sets), m + size, m + size))
+    K[:, :m, :m] = H
+    K[:, :m, m:] = -np.swapaxes(Ca, 1, 2)
+    K[:, m:, :m] = Ca
+    rhs = np.concatenate([np.broadcast_to(H @ r, (len(sets), m)), d[sets]], axis=1)
+    try:
+        x = np.linalg.solve(K, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        x = np.array([_solve_or_nan(Ki, bi) for Ki, bi in zip(K, rhs, strict=True)])
+    return x[:, :m], x[:, m:]
+
+
+def _solve_or_nan(K: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(K, rhs)
+    except np.linalg.LinAlgError:
+        return np.full(len(rhs), np.nan)
 
 
 def box_rows(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
