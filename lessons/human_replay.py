@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 from scipy.linalg.lapack import dposv
-from scipy.signal import savgol_filter
 
 from . import recordings
 from .claims import text as claims_text
@@ -283,6 +282,8 @@ class HumanReplay(Lesson):
         step = grid[1] - grid[0]
         self._truth_t = grid
         self._truth_p = pos
+        from scipy.signal import savgol_filter  # here: importing scipy.signal costs ~0.7 s
+
         self._truth_v = savgol_filter(pos, 21, 3, deriv=1, delta=step, axis=0)
 
     def _truth(self, t: float) -> tuple[np.ndarray, np.ndarray]:

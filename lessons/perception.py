@@ -25,7 +25,6 @@ import math
 from numbers import Integral, Real
 
 import numpy as np
-from scipy.signal import savgol_coeffs
 
 METHODS = ("savgol", "fd")
 _UNIFORM_RTOL = 1e-3  # spacing within 0.1 % of 1/rate_hz counts as uniform (CSV rounding)
@@ -134,7 +133,10 @@ def _validate(method: str, window: int, order: int, rate_hz: float) -> None:
 
 
 def _savgol_matrix(window: int, order: int, dt: float) -> np.ndarray:
-    """(3, window) rows giving p, v, a at the last sample of a uniform window."""
+    """(3, window) rows giving p, v, a at the last sample of a uniform window. scipy.signal
+    is imported here, once per estimator: at the top it cost every command ~0.7 s."""
+    from scipy.signal import savgol_coeffs
+
     return np.stack([
         savgol_coeffs(window, order, deriv=k, delta=dt, pos=window - 1, use="dot")
         for k in range(3)
