@@ -70,6 +70,11 @@ $w \le v_{max}$; the rule checks the closing speed at the onset of every contact
 replayed person does not yield, so only the transient contact is judged, not the pressing that
 would follow.
 
+**Sampled, like lesson 5.** Every rule acts once per control period, $\mathrm{d}t$ = 10 ms (the
+tracker's rate): the monitor compares $S$ with $S_p$ at each sample, and the rows of `cbf` and
+`pfl` use lesson 5's discrete condition by default (h at the next step, lesson 6), with the
+article's continuous one a choice (`condition`).
+
 **Progress.** The task is a clock: the line's phase advances at full rate while the arm tracks
 it within 3 cm, slows beyond, and halts at 10 cm or in a protective stop. So `progress` counts
 the line cycles the arm really traced, whatever held it back.
