@@ -42,10 +42,15 @@ def dashes(points: np.ndarray, dash: float, gap: float, max_dashes: int = 4000,
     return np.stack([at(starts), at(ends)], axis=1)
 
 
+def _same_point(a: list[float], b: list[float]) -> bool:
+    """``np.allclose(a, b)`` for two points, in plain floats (a region is drawn every frame)."""
+    return all(abs(x - y) <= 1e-8 + 1e-5 * abs(y) for x, y in zip(a, b, strict=True))
+
+
 def fan(polygon: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
     """Vertices and faces of a polygon star-shaped about its centroid (fan from it)."""
     poly = np.asarray(polygon, dtype=float).reshape(-1, 2)
-    if len(poly) > 1 and np.allclose(poly[0], poly[-1]):
+    if len(poly) > 1 and _same_point(poly[0].tolist(), poly[-1].tolist()):
         poly = poly[:-1]
     n = len(poly)
     center = poly.mean(axis=0)
