@@ -27,6 +27,7 @@ from .playback import STEP_BUTTON_S
 if TYPE_CHECKING:
     from .notifier import Notifier
     from .playback import Playback
+    from .scene.view import SceneView
     from .widgets.panels import LessonPanels
     from .widgets.shell import Shell
 
@@ -63,6 +64,7 @@ class PageSide:
     notifier: Notifier
     registry: dict[str, type[Lesson]]
     bridge: Any
+    view: SceneView
     _linked: dict[str, str] | None  # the link's values, applied when the tab was built
 
     def _link_refused(self, bad: list[str]) -> None:
@@ -101,9 +103,12 @@ class PageSide:
         """The page rendered the text of opening ``opened``: if it is still the open lesson,
         its run starts."""
         with self.lock:
-            if opened == str(self.opened) and self.playback.start():
+            if opened != str(self.opened):
+                return
+            self.view.settle()  # the panels are in place now: frame for the real canvas
+            if self.playback.start():
                 self._show_state()
-                self._invalidate()
+            self._invalidate()
 
     def _fit(self, width: float) -> None:
         with self.lock:

@@ -2,8 +2,10 @@
 because all three follow the same lesson scene and canvas.
 
 The session marks the view stale (``invalidate``) whenever the lesson or what it shows
-changed, and ``draw`` redraws only then. For a few seconds after a lesson opens, the view
-also follows canvas-size changes (panels docking, first layout) and re-frames the camera.
+changed, and ``draw`` redraws only then. For a few seconds after a lesson opens, and again
+after its page says it has rendered (``settle``: on a loaded machine the panels dock long
+after the lesson opened), the view follows canvas-size changes and re-frames the camera; it
+re-frames too once the floor its robots stand on is known (after their first draw).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ class SceneView:
         self.renderer = SceneRenderer(client, on_drag, limits_for)
         self.backdrop = Backdrop(client.scene)
         self.canvas = Canvas(reserve_bottom=reserve_bottom)  # what the camera was framed for
+        self._floor: float | None = None  # the robots' floor the camera was framed for
         self._reframe_until = 0.0
         self._stale = True
 
@@ -49,7 +52,12 @@ class SceneView:
         self.renderer.clear()
         self.backdrop.clear()
         self.canvas = client_canvas(self.client, self.canvas.reserve_bottom, self.canvas)
+        self._floor = None
         set_camera(self.client, scene, self.canvas)
+        self.settle()
+
+    def settle(self) -> None:
+        """Follow the canvas for a while from now (the page has laid the lesson out)."""
         self._reframe_until = time.monotonic() + REFRAME_S
         self._stale = True
 
@@ -77,9 +85,10 @@ class SceneView:
         return scene
 
     def _follow_canvas(self, scene_of: Callable[[], Scene]) -> None:
-        """Re-frame when the canvas size changed."""
+        """Re-frame when the canvas size changed, or the robots' floor became known."""
         canvas = client_canvas(self.client, self.canvas.reserve_bottom, self.canvas)
-        if canvas.key() != self.canvas.key():
-            self.canvas = canvas
-            set_camera(self.client, scene_of(), canvas)
+        floor = self.renderer.floor_z
+        if canvas.key() != self.canvas.key() or floor != self._floor:
+            self.canvas, self._floor = canvas, floor
+            set_camera(self.client, scene_of(), canvas, floor)
             self._stale = True
