@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from app.runs import run_csv  # noqa: E402
 from lessons import REGISTRY  # noqa: E402
+from lessons.core.barriers import stack  # noqa: E402
 from lessons.core.params import ParamSet  # noqa: E402
 from lessons.core.safety_filter import SafetyFilter  # noqa: E402
 
@@ -45,20 +46,38 @@ class Recorder:
     def __init__(self) -> None:
         self.calls: list[tuple[SafetyFilter, tuple, dict, tuple]] = []
         self._orig = SafetyFilter.solve
+        self._orig_enforce = SafetyFilter.enforce
+        self._inside = False  # in an enforce call: its solve (if any) is the same QP
 
     def __enter__(self) -> Recorder:
         rec = self
 
-        def solve(filt, *args, **kw):
+        def keep(filt, args, kw):
             rec.calls.append((filt, tuple(np.array(a, copy=True) for a in args), kw,
                               (filt.lo.copy(), filt.hi.copy())))
+
+        def solve(filt, *args, **kw):
+            if not rec._inside:
+                keep(filt, args, kw)
             return rec._orig(filt, *args, **kw)
 
+        def enforce(filt, u_ref, rows, H=None, cone=None):
+            # enforce may settle an m = 1 step without solve: record the QP it stands for
+            A, b = stack(rows) if len(rows) else filt._no_rows
+            keep(filt, (u_ref, A, b), {"H": H, "cone": cone})
+            rec._inside = True
+            try:
+                return rec._orig_enforce(filt, u_ref, rows, H=H, cone=cone)
+            finally:
+                rec._inside = False
+
         SafetyFilter.solve = solve
+        SafetyFilter.enforce = enforce
         return self
 
     def __exit__(self, *exc) -> None:
         SafetyFilter.solve = self._orig
+        SafetyFilter.enforce = self._orig_enforce
 
 
 def _stats(times_us: list[float]) -> str:

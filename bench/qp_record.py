@@ -17,6 +17,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lessons import REGISTRY  # noqa: E402
+from lessons.core.barriers import stack  # noqa: E402
 from lessons.core.params import ParamSet  # noqa: E402
 from lessons.core.safety_filter import SafetyFilter  # noqa: E402
 
@@ -75,22 +76,38 @@ def record(lesson_id: str, assignments: list[str] | None = None) -> QPSet:
     values = ParamSet(cls.PARAMS).parse_assignments(assignments)
     rows: list[tuple] = []
     ids: dict[int, int] = {}
-    orig = SafetyFilter.solve
+    orig, orig_enforce = SafetyFilter.solve, SafetyFilter.enforce
+    inside = [False]  # in an enforce call: its solve (if any) is the QP already recorded
 
-    def solve(filt, u_ref, A, b, H=None, use_shortcut=True, cone=None):
-        if cone is not None:  # a cone step is no QP for quadprog: solved, not recorded
-            return orig(filt, u_ref, A, b, H=H, use_shortcut=use_shortcut, cone=cone)
+    def keep(filt, u_ref, A, b, H):
         sid = ids.setdefault(id(filt), len(ids))
         rows.append((sid, filt.m, filt.k, filt.W.copy(), np.array(u_ref, float),
                      np.array(A, float), np.array(b, float),
                      None if H is None else np.array(H, float), filt.lo.copy(), filt.hi.copy()))
+
+    def solve(filt, u_ref, A, b, H=None, use_shortcut=True, cone=None):
+        if cone is not None:  # a cone step is no QP for quadprog: solved, not recorded
+            return orig(filt, u_ref, A, b, H=H, use_shortcut=use_shortcut, cone=cone)
+        if not inside[0]:
+            keep(filt, u_ref, A, b, H)
         return orig(filt, u_ref, A, b, H=H, use_shortcut=use_shortcut)
 
-    SafetyFilter.solve = solve
+    def enforce(filt, u_ref, qp_rows, H=None, cone=None):
+        # enforce settles most m = 1 steps without solve: record the QP it stands for
+        if cone is None:
+            A, b = stack(qp_rows) if len(qp_rows) else filt._no_rows
+            keep(filt, u_ref, A, b, H)
+        inside[0] = cone is None
+        try:
+            return orig_enforce(filt, u_ref, qp_rows, H=H, cone=cone)
+        finally:
+            inside[0] = False
+
+    SafetyFilter.solve, SafetyFilter.enforce = solve, enforce
     try:
         cls(**values).run()
     finally:
-        SafetyFilter.solve = orig
+        SafetyFilter.solve, SafetyFilter.enforce = orig, orig_enforce
     m, k, W = rows[0][1], rows[0][2], rows[0][3]
     n = len(rows)
     has_H = rows[0][7] is not None

@@ -99,7 +99,7 @@ import clarabel
 import numpy as np
 from scipy.linalg.lapack import dposv
 
-from .barriers import stack
+from .barriers import Row, stack
 from .clarabel_qp import (
     DUAL_INFEASIBLE,
     OK,
@@ -138,6 +138,7 @@ from .shortcuts import (
     project_one,
     project_rest,
     scalar,
+    scalar_floats,
 )
 
 _MAX_ROUNDS = 6  # working-set rounds before giving up on the dual path
@@ -262,8 +263,30 @@ class SafetyFilter(FallbackStage):
         """Filter u_ref through what the barrier objects gave: ``rows`` (``Row`` and
         ``RowBlock`` objects, stacked in order into A u >= b) and an optional ``cone``
         (a ``QuadraticCone``). The one place where a lesson's QP is assembled."""
+        if (self.m == 1 and H is None and cone is None and len(rows) == self.k
+                and type(u_ref) is np.ndarray and u_ref.dtype == _F64 and u_ref.shape == (1,)):
+            found = self._enforce_scalar(u_ref, rows)
+            if found is not None:
+                return found
         A, b = stack(rows) if len(rows) else self._no_rows
         return self.solve(u_ref, A, b, H=H, cone=cone)
+
+    def _enforce_scalar(self, u_ref: np.ndarray, rows) -> FilterResult | None:
+        """m = 1: stages 0 and 1 straight from the rows' plain floats (no A and b built); None
+        when they do not settle the step (then ``solve`` runs every stage, these too)."""
+        t0 = time.perf_counter()
+        a_l, b_l = [], []
+        for r in rows:
+            if type(r) is not Row or len(r.lg) != 1:
+                return None
+            a_l.append(r.lg[0])
+            b_l.append(-r.alpha_h - r.lf_h)
+        found = scalar_floats(u_ref.item(), a_l, b_l, self.box)
+        if found is None:
+            return None
+        self._prev_infeasible, self._was_infeasible = self._was_infeasible, False
+        return FilterResult(np.array([found[0]]), SHORTCUT, np.array(found[1]), np.array(b_l),
+                            elapsed_us(t0))
 
     def solve(self, u_ref, A, b, H: np.ndarray | None = None,
               use_shortcut: bool = True, cone=None) -> FilterResult:

@@ -105,8 +105,14 @@ def scalar(u_ref: np.ndarray, A: np.ndarray, b: np.ndarray, box: Box
     the array path: every product is a single one): (u, A u - b) when the clip of u_ref, or
     its clip to the rows' interval, meets every row; None leaves the step to the full path
     (non-finite data, an empty interval, a row beyond round-off)."""
-    r = u_ref.item()
-    a_l, b_l = A.ravel().tolist(), b.tolist()
+    found = scalar_floats(u_ref.item(), A.ravel().tolist(), b.tolist(), box)
+    return None if found is None else (np.array([found[0]]), np.array(found[1]))
+
+
+def scalar_floats(r: float, a_l: list[float], b_l: list[float], box: Box
+                  ) -> tuple[float, list[float]] | None:
+    """``scalar`` on plain floats: the rows a_i u >= b_i (a barrier row's own numbers, no
+    array built for them) and the box; (u, margins) or None."""
     lo, hi = box.ends[0][0], box.ends[1][0]
     u = min(max(r, lo), hi)
     ms = [a * u - bi for a, bi in zip(a_l, b_l, strict=True)]
@@ -119,7 +125,7 @@ def scalar(u_ref: np.ndarray, A: np.ndarray, b: np.ndarray, box: Box
         ms = [a * u - bi for a, bi in zip(a_l, b_l, strict=True)]
         if not holds_floats(ms, b_l):
             return None
-    return np.array([u]), np.array(ms)
+    return u, ms
 
 
 def interval_fallback(u_ref, A, b, w: float, box: Box) -> np.ndarray:
