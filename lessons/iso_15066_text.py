@@ -81,7 +81,7 @@ the line cycles the arm really traced, whatever held it back.
 
 **What the comparison shows.** {{claim:iso-progress}} {{claim:iso-stopped}}
 {{claim:iso-scale}} {{claim:iso-distance}} {{claim:iso-sweep}} Neither method passes through
-the box while it sits on the line: the gain comes from the minutes the person is near but not
+the box while it sits on the line: the gain comes from the seconds the person is near but not
 in the way.
 
 **Where each promise ends.** {{claim:iso-fast}} A CBF guarantees what its input can deliver;

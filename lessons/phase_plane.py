@@ -271,7 +271,8 @@ class PhasePlane(Lesson):
         els = [
             Region("safe_set", GREEN, opacity=0.35, polygon=safe, z=-0.002),
             *(Region(f"hocbf_infeasible_{i}", RED, opacity=0.3, polygon=poly, z=-0.001,
-                     label="HOCBF row infeasible (continuous)" if i == 0 else "")
+                     label=("HOCBF row infeasible (continuous)"  # once, and only if drawn
+                            if len(poly) and not any(len(q) for q in lost[:i]) else ""))
               for i, poly in enumerate(lost)),
             Polyline("bounds", BLACK, points=lift(box), width=1.5, dashed=True),
             Label("p_D", BLACK, position=np.array([p_D, p["v_max"] + 0.08, 0]), text="p_D"),

@@ -38,8 +38,9 @@ $$L_f h + L_g h\,u \ge -\gamma h + \frac{\|L_g h\|^2}{\varepsilon}.$$
 Completing the square, $a^2/\varepsilon - a D \ge -\varepsilon D^2/4$ for every $a \ge 0$, so
 the true $\dot h \ge -\gamma h - \varepsilon \|d\|_\infty^2/4$ and $h$ never drops below
 $-\varepsilon\|d\|_\infty^2/(4\gamma)$: safety of a slightly larger set, for any disturbance,
-with no bound to guess. The margin grows with $\|L_g h\|^2$, which for the cart is the squared
-speed toward the wall over $b$: it brakes early when moving fast and lets a slow cart creep.
+with no bound to guess. The margin grows with $\|L_g h\|^2$, which for the cart is
+$(v/b)^2$ while it moves toward the wall ($L_g h = -v/b$) and zero once it stops: it brakes
+early when moving fast and lets a slow cart creep.
 {{claim:rm-issf}}
 
 **The price.** A margin is distance (or time) given away when the disturbance is smaller than

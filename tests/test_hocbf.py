@@ -102,3 +102,16 @@ def test_the_drawn_infeasible_region_is_the_formula_inside_the_hocbf_set():
     assert all(inside) or not any(inside)
     default = PhasePlane(barrier="hocbf", duration=0.01).scene().by_name()
     assert not len(default["hocbf_infeasible_0"].polygon)
+
+
+def test_the_legend_names_the_infeasible_region_only_where_one_is_drawn():
+    """At the default bounds (and with the braking barrier) no state is lost, so the legend
+    must not list a red "HOCBF row infeasible" entry for a region that is not there."""
+    from app.ui.scene.elements import legend_entries
+
+    def labels(**kw):
+        return [name for name, _ in legend_entries(PhasePlane(duration=0.01, **kw).scene())
+                if "HOCBF" in name]
+    assert labels() == [] and labels(barrier="hocbf") == []
+    wide = dict(barrier="hocbf", alpha1=5.0, alpha2=5.0, v_min=-4.0, v_max=4.0)
+    assert labels(**wide) == ["HOCBF row infeasible (continuous)"]

@@ -28,7 +28,8 @@ HOCBF = (
                           holds(tol, -n["n"], "infeasible steps, negated (0: none)")),
           "Xiao & Belta 2019"),
     Claim("pp-hocbf-lost", PP,
-          "Started at $p = 0$ with $v = -3.5$ m/s ($\\alpha_1 = \\alpha_2 = 5$), where "
+          "With the velocity bounds widened to $\\pm 4$ m/s and $u_{{des}} = 0$, started at "
+          "$p = 0$ with $v = -3.5$ m/s ($\\alpha_1 = \\alpha_2 = 5$), where "
           "$\\psi_1 = 1.5$ m/s calls the state safe, the filter finds no admissible input on "
           "{n:.0f} steps and the cart runs {over:.0f} mm past $p_m$; the braking barrier "
           "marks that start as already lost ($h_2$ = {h2:.3f} m).",

@@ -56,7 +56,7 @@ PHASE_PLANE = (
           "At the defaults the cart never comes to rest: the filter holds it {gap:.3f} mm off "
           "$p_m$ by switching its held input from step to step, {tv:.0f} m/s² of jumps per "
           "second over the last second. The discrete condition, which sees the whole held "
-          "step, settles it within {gapd:.1g} mm of the wall, its input varying by less "
+          "step, settles it {gapd:.2g} mm from the wall, its input varying by less "
           "than 10⁻³ m/s² per second.",
           (PP_G5, PP_D),
           lambda ms: {"gap": 1e3 * ms[0]["margin_to_p_min"], "tv": ms[0]["u_variation_per_s"],

@@ -49,9 +49,11 @@ PHASE_PLANE = Guide(
                "input within u_m can stop the cart in time. Its corners are the braking "
                "parabolas through p_D and p_d.", "Fig. 2, eq. (5)", "u_min, u_max"),
         Notice(sentence(by_id(PhasePlane.claims, "pp-fig3")), "Fig. 3", "gamma"),
-        Notice("Each of h₁…h₄ has relative degree one: the input appears in its derivative, "
-               "so each becomes one row a·u ≥ b of the QP, and the filter changes u_des only "
-               "when a row would be violated.", "eqs. (2)–(3), (5)", "Live QP panel"),
+        Notice("Each of h₁…h₄ becomes one row a·u ≥ b of the QP, and the filter changes u_des "
+               "only when a row would be violated. h₃ and h₄ hold the input in their derivative "
+               "everywhere; h₁ and h₂ only on their braking branch: on the other one (h₁ for "
+               "v ≤ 0, h₂ for v > 0) and at v = 0 the row's input coefficient is zero.",
+               "eqs. (2)–(3), (5)", "Live QP panel"),
         Notice(sentence(by_id(PhasePlane.claims, "pp-chatter")), "sampling",
                "input plot, condition"),
     ),
