@@ -216,6 +216,7 @@ class EnergyCBF(RobotLesson):
         self.team.update(self.Q, self.V)
         self.P = self.team.wrists()
         self.h = np.zeros(len(self.modes))
+        self._hs = self.h.tolist()
         self.results: dict[str, FilterResult | None] = dict.fromkeys(self.modes)
         self._times: list[float] = []
         self._median = 0.0
@@ -263,13 +264,15 @@ class EnergyCBF(RobotLesson):
     # -- the filters ------------------------------------------------------------------------
     def arm_state(self, i: int, factor: bool) -> ArmState:
         """Arm i as the last pass left it; ``factor`` adds D⁻¹ and D's factor (discrete)."""
-        team, b = self.team, slice(self.nv * i, self.nv * i + self.nv)
-        state = ArmState(self.Q[i], self.V[i], self.P[i], self.J[i], team.mass_block(i),
-                         self.nle[i], self.G[i], h=float(self.h[i]), J_h=self.J_h[i])
+        state = ArmState(self.Q[i], self.V[i], self.P[i], self.J[i], self.team.mass_block(i),
+                         self.nle[i], self.G[i], h=self._hs[i], J_h=self.J_h[i])
         if factor:
-            d = team.data
-            state.D_inv = self.D_inv[b, b]
-            state.U, state.d = d.U[b, b], d.D[b]
+            U, d = self.team.factor_parts()
+            if len(self.modes) == 1:  # the whole model is this arm: no slicing
+                state.D_inv, state.U, state.d = self.D_inv, U, d
+            else:
+                b = slice(self.nv * i, self.nv * i + self.nv)
+                state.D_inv, state.U, state.d = self.D_inv[b, b], U[b, b], d[b]
         return state
 
     def command(self, i: int, mode: str, report: bool) -> np.ndarray:
@@ -282,11 +285,14 @@ class EnergyCBF(RobotLesson):
             return self.qdot_des
         filt = self.filters[mode]
         if mode == "kinematic":
-            row = self.clearance.row_at(float(self.h[i]), self.J_h[i], self.condition)
-            res = filt.enforce(self.qdot_des, [row])
+            # The row J_h u >= -α(h) (``clearance.row_at``) straight into the filter: its A
+            # is this arm's J_h, b one number; the Row object only for the equation panel.
+            h, cond = self._hs[i], self.condition
+            res = filt.solve(self.qdot_des, self.J_h[i:i + 1], np.array([-cond.allowance(h)]))
             if report:
                 self._report(self.arm_state(i, False))
-                self.live.rows = [row]
+                J_h = self.J_h[i]
+                self.live.defer_rows(lambda: [self.clearance.row_at(h, J_h, cond)])
         else:
             arm = self.arm_state(i, self.condition.discrete)
             if self.condition.discrete:
@@ -321,25 +327,25 @@ class EnergyCBF(RobotLesson):
     # -- stepping ------------------------------------------------------------------------------
     def _pass(self) -> None:
         """One Pinocchio pass for every arm: wrists, Jacobians, inertia, nonlinear effects,
-        gravity, D's factor (for the dynamics, and the discrete cone), and every arm's
-        clearance h and its gradient J_h at once."""
+        gravity, D's factor (for the dynamics, the kinetic energies and the discrete cone),
+        and every arm's clearance h and its gradient J_h at once."""
         team = self.team
         team.update(self.Q, self.V)
+        team.factor()
         self.P = team.wrists()
         self.J = team.jacobians()
         self.nle = team.nonlinear()
         self.G = team.gravity()
-        team.factor()
         self.D_inv = (team.inverse_mass()
                       if self.condition.discrete and "energy" in self.modes else None)
         self.h, self.J_h = self.clearance.through_many(self.P, self.J)
+        self._hs = self.h.tolist()
 
     def _step(self) -> None:
         self._pass()
         mode = self.p["mode"]
         main = self.modes.index(mode)
-        for i, m in enumerate(self.modes):
-            self.U[i] = self.command(i, m, i == main)
+        U = [self.command(i, m, i == main) for i, m in enumerate(self.modes)]
         res = self.results[mode]
         cost = res.time_us if res is not None else 0.0
         if res is not None:
@@ -347,8 +353,8 @@ class EnergyCBF(RobotLesson):
             self.live.result = res
         if self.k % 100 == 0 and self._times:  # a running median is not worth a sort per step
             self._median = float(np.median(self._times[-1000:]))
-        u, v = self.U[main].tolist(), self.V[main].tolist()
-        hs = self.h.tolist()
+        u, v = U[main].tolist(), self.V[main].tolist()
+        hs = self._hs
         self.live.defer_extra(self._extra(hs[main], u, v))
         r, r2 = self.r_sum, self.r_sum**2
         gaps = [1e3 * (math.sqrt(max(h + r2, 0.0)) - r) for h in hs]
@@ -359,6 +365,7 @@ class EnergyCBF(RobotLesson):
                1e-3 * gaps[main], gaps[main], math.dist(v, u), *by_mode_h, *by_mode_gap,
                *self.P[main].tolist(), cost, self._median]
         self.history.append(row, res.status if res is not None else "off")
+        self.U = np.array(U)
         self._advance()
 
     def _extra(self, h: float, u: list[float], v: list[float]):
@@ -376,12 +383,13 @@ class EnergyCBF(RobotLesson):
 
     def _advance(self) -> None:
         """Semi-implicit Euler on the full dynamics of every arm, from the pass's terms."""
-        tau = self.K * (self.U - self.V)
+        tau = self.U - self.V
+        tau *= self.K
         if self.p["gravity_compensation"]:
             tau += self.G
         dt = self.p["dt"]
         # in place on the fresh arrays (the last V and Q stay as they were: views may remain)
-        V = self.team.accelerations(tau, factored=True)
+        V = self.team.accelerations(tau, factored=True, overwrite=True)
         V *= dt
         V += self.V
         Q = V * dt

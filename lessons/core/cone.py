@@ -26,7 +26,7 @@ the cone, with the same exactness rule as the rest of the filter:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import clarabel
 import numpy as np
@@ -50,6 +50,10 @@ class QuadraticCone:
     s0: float
     g: np.ndarray
     name: str = "cone"
+    yy: float = field(init=False, repr=False, compare=False)  # ‖y0‖², read by every solve
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "yy", float(self.y0 @ self.y0))
 
     def margin(self, u: np.ndarray) -> float:
         """s0 + g·u - ½‖y0 + M u‖²: >= 0 where the condition holds."""
@@ -58,7 +62,7 @@ class QuadraticCone:
 
     def scale(self) -> float:
         """The size of the terms, for a relative tolerance."""
-        return 1.0 + abs(self.s0) + 0.5 * float(self.y0 @ self.y0)
+        return 1.0 + abs(self.s0) + 0.5 * self.yy
 
     def soc(self) -> tuple[np.ndarray, np.ndarray]:
         """(A_c, b_c) with b_c - A_c u = (s + ½, y, s - ½) in the second-order cone."""
@@ -97,7 +101,7 @@ def project(cone: QuadraticCone, r: np.ndarray, w: np.ndarray | None, mu0: float
     y0 = cone.y0
     rho = (r if unit else r / s) @ V
     e = (y0 @ Mt - (cone.g if unit else cone.g * s)) @ V
-    kappa = 0.5 * float(y0 @ y0) - cone.s0
+    kappa = 0.5 * cone.yy - cone.s0
     sec = _Secular(lam_a.tolist(), rho.tolist(), e.tolist(), kappa)
     mu = sec.root(mu0, violated, slack)
     if mu is None:

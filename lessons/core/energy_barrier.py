@@ -25,7 +25,7 @@ Lᵀ B = dt diag(d)^½ Uᵀ D⁻¹ K.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,25 +34,25 @@ from .conditions import Condition
 from .cone import QuadraticCone
 
 
-@dataclass
 class ArmState:
     """One arm at one instant, as one Pinocchio pass gives it: joint state, wrist centre p and
-    its Jacobian J (3, 6), inertia D, nonlinear effects C q̇ + G, gravity G; for the discrete
-    condition also D⁻¹ and the factor U, d of D = U diag(d) Uᵀ."""
+    its Jacobian J (3, nv), inertia D, nonlinear effects C q̇ + G, gravity G; for the discrete
+    condition also D⁻¹ and the factor U, d of D = U diag(d) Uᵀ. ``h``, ``J_h`` (the clearance
+    and its gradient) and ``kinetic`` (½q̇ᵀDq̇) when the pass computed them already; D may
+    then be None. A plain slotted object: one is built per arm and step on the 1 kHz path."""
 
-    q: np.ndarray
-    v: np.ndarray
-    p: np.ndarray
-    J: np.ndarray
-    D: np.ndarray
-    nle: np.ndarray
-    G: np.ndarray
-    D_inv: np.ndarray | None = None
-    U: np.ndarray | None = None
-    d: np.ndarray | None = None
-    h: float | None = None  # the clearance and its gradient J_h, when the pass computed them
-    J_h: np.ndarray | None = None
-    cache: dict = field(default_factory=dict)  # the barrier's values at this state, once
+    __slots__ = ("q", "v", "p", "J", "D", "nle", "G", "D_inv", "U", "d", "h", "J_h",
+                 "kinetic", "_values", "_terms")
+
+    def __init__(self, q: np.ndarray, v: np.ndarray, p: np.ndarray, J: np.ndarray,
+                 D: np.ndarray | None, nle: np.ndarray, G: np.ndarray,
+                 D_inv: np.ndarray | None = None, U: np.ndarray | None = None,
+                 d: np.ndarray | None = None, h: float | None = None,
+                 J_h: np.ndarray | None = None, kinetic: float | None = None) -> None:
+        self.q, self.v, self.p, self.J, self.D, self.nle, self.G = q, v, p, J, D, nle, G
+        self.D_inv, self.U, self.d, self.h, self.J_h, self.kinetic = D_inv, U, d, h, J_h, kinetic
+        self._values: tuple[float, float, float, np.ndarray] | None = None
+        self._terms: dict[str, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -68,24 +68,26 @@ class EnergyBarrier:
 
     def values(self, arm: ArmState) -> tuple[float, float, float, np.ndarray]:
         """(h_D, kinetic energy, h, J_h), computed once per state."""
-        found = arm.cache.get("values")
+        found = arm._values
         if found is None:
             if arm.h is None or arm.J_h is None:
                 d = arm.p - self.clearance.center
                 h, J_h = float(d @ d) - self.clearance.radius**2, 2.0 * d @ arm.J
             else:
                 h, J_h = arm.h, arm.J_h
-            v = arm.v
-            kinetic = 0.5 * float(v @ arm.D @ v)
-            found = arm.cache["values"] = (-kinetic + self.gamma_e * h, kinetic, h, J_h)
+            kinetic = arm.kinetic
+            if kinetic is None:
+                v = arm.v
+                kinetic = 0.5 * float(v @ arm.D @ v)
+            found = arm._values = (-kinetic + self.gamma_e * h, kinetic, h, J_h)
         return found
 
     def terms(self, arm: ArmState) -> dict[str, float]:
         """The input-free terms of ḣ_D, one by one, for the equation panel."""
-        found = arm.cache.get("terms")
+        found = arm._terms
         if found is None:
             v, J_h = arm.v, self.values(arm)[3]
-            found = arm.cache["terms"] = {
+            found = arm._terms = {
                 "γ_e J_h q̇": self.gamma_e * float(J_h @ v), "q̇ᵀK q̇": float(v @ (self.K * v)),
                 "Gᵀq̇": 0.0 if self.gravity_compensation else float(arm.G @ v)}
         return found
@@ -106,11 +108,10 @@ class EnergyBarrier:
         tau0 = arm.G - K * arm.v if self.gravity_compensation else -(K * arm.v)
         w = arm.v + dt * (arm.D_inv @ (tau0 - arm.nle))
         Lt = (arm.U * np.sqrt(arm.d)).T  # Lᵀ with D = L Lᵀ
-        DinvK = arm.D_inv * K  # D⁻¹K (columns scaled)
-        M = dt * (Lt @ DinvK)
-        g = (self.gamma_e * dt * dt) * (J_h @ DinvK)
+        B = arm.D_inv * (dt * K)  # B = dt D⁻¹K (columns scaled), the command's effect on v'
+        g = (self.gamma_e * dt) * (J_h @ B)
         s0 = self.gamma_e * (h + dt * float(J_h @ w)) - floor
-        return QuadraticCone(Lt @ w, M, s0, g, self.name)
+        return QuadraticCone(Lt @ w, Lt @ B, s0, g, self.name)
 
     def cone_row(self, cone: QuadraticCone, arm_h_D: float, u: np.ndarray,
                  cond: Condition) -> Row:

@@ -67,13 +67,20 @@ class ArmTeam:
         self._lower = np.ravel_multi_index(lower, (nv, nv))
         self._upper = np.ravel_multi_index(lower[::-1], (nv, nv))
         self._D: list[np.ndarray | None] = [None] * n
+        # Live views of the pass's results (Pinocchio writes into the same memory every pass):
+        # reading ``data.nle`` and reshaping it again costs more than the arithmetic on it.
+        d = self.data
+        self._nle_flat, self._nle, self._g = d.nle, d.nle.reshape(n, nv), d.g.reshape(n, nv)
+        self._M, self._U, self._Dd = d.M, d.U, d.D
 
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
         """One pass at joint positions q and velocities v, flat (n·nv,) or (n, nv)."""
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, q.reshape(-1), v.reshape(-1))
-        for f in self._wrists:
-            pin.updateFramePlacement(m, d, f)
+        if self.n == 1:
+            pin.updateFramePlacement(m, d, self._wrists[0])
+        else:  # one call for every frame: cheaper than a Python round per wrist
+            pin.updateFramePlacements(m, d)
         self._D = [None] * self.n
 
     def wrists(self) -> np.ndarray:
@@ -95,7 +102,7 @@ class ArmTeam:
         D = self._D[i]
         if D is None:
             b = self._blocks[i]
-            D = self.data.M[b, b].copy()
+            D = self._M[b, b].copy()
             flat = D.reshape(-1)
             flat[self._lower] = flat[self._upper]
             self._D[i] = D
@@ -103,11 +110,11 @@ class ArmTeam:
 
     def nonlinear(self) -> np.ndarray:
         """(n, nv) C(q, q̇)q̇ + G(q) per arm (a view into the pass's data)."""
-        return self.data.nle.reshape(self.n, self.nv)
+        return self._nle
 
     def gravity(self) -> np.ndarray:
         """(n, nv) G(q) per arm (a view into the pass's data)."""
-        return self.data.g.reshape(self.n, self.nv)
+        return self._g
 
     def factor(self) -> None:
         """Factor the pass's M = U diag(D) Uᵀ in ``data`` (for ``accelerations``, D⁻¹, U, D)."""
@@ -117,13 +124,23 @@ class ArmTeam:
         """M⁻¹ (n·nv, n·nv, block diagonal), after ``factor``."""
         return pin.cholesky.computeMinv(self.model, self.data)
 
-    def accelerations(self, tau: np.ndarray, factored: bool = False) -> np.ndarray:
+    def factor_parts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(U, d) of the pass's M = U diag(d) Uᵀ after ``factor`` (live views)."""
+        return self._U, self._Dd
+
+    def accelerations(self, tau: np.ndarray, factored: bool = False,
+                      overwrite: bool = False) -> np.ndarray:
         """(n, nv) q̈ = D⁻¹(τ - C q̇ - G) per arm from the pass's M and nonlinear effects (the
-        articulated-body algorithm gives the same numbers)."""
+        articulated-body algorithm gives the same numbers). ``overwrite``: τ (C-contiguous)
+        may be used as scratch."""
         if not factored:
             self.factor()
-        return pin.cholesky.solve(self.model, self.data,
-                                  tau.reshape(-1) - self.data.nle).reshape(self.n, self.nv)
+        flat = tau.reshape(-1)
+        if overwrite:
+            flat -= self._nle_flat
+        else:
+            flat = flat - self._nle_flat
+        return pin.cholesky.solve(self.model, self.data, flat).reshape(self.n, self.nv)
 
 
 class PumaTeam(ArmTeam):

@@ -133,9 +133,9 @@ def content_box(scene: Scene, floor_z: float | None = None) -> tuple[np.ndarray,
     if not len(allp):
         return c - 0.5 * ext, c + 0.5 * ext
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    if floor_z is not None and math.isfinite(floor_z) and any(
-            isinstance(e, Robot) for e in scene.elements):
-        lo[2] = min(lo[2], floor_z)
+    if any(isinstance(e, Robot) for e in scene.elements):  # robots stand on their floor
+        known = floor_z is not None and math.isfinite(floor_z)
+        lo[2] = min(lo[2], floor_z if known else c[2] - 0.5 * ext)  # (else: the region's)
     # Only what lies near the lesson's region counts (a person far off, a long recorded path)
     lo = np.clip(lo, c - REGION * ext, c + REGION * ext)
     hi = np.clip(hi, c - REGION * ext, c + REGION * ext)
