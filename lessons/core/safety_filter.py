@@ -125,7 +125,6 @@ from .filter_result import (
     FilterResult,
     elapsed_us,
     holds,
-    holds_floats,
 )
 from .filter_result import tolerance as _tolerance
 from .filter_result import within as _within
@@ -264,41 +263,29 @@ class SafetyFilter(FallbackStage):
         """Filter u_ref through what the barrier objects gave: ``rows`` (``Row`` and
         ``RowBlock`` objects, stacked in order into A u >= b) and an optional ``cone``
         (a ``QuadraticCone``). The one place where a lesson's QP is assembled."""
-        if (H is None and cone is None and len(rows) == self.k and self.m <= 3
-                and type(u_ref) is np.ndarray and u_ref.dtype == _F64
-                and u_ref.shape == (self.m,)):
-            found = self._enforce_floats(u_ref, rows)
+        if (self.m == 1 and H is None and cone is None and len(rows) == self.k
+                and type(u_ref) is np.ndarray and u_ref.dtype == _F64 and u_ref.shape == (1,)):
+            found = self._enforce_scalar(u_ref, rows)
             if found is not None:
                 return found
         A, b = stack(rows) if len(rows) else self._no_rows
         return self.solve(u_ref, A, b, H=H, cone=cone)
 
-    def _enforce_floats(self, u_ref: np.ndarray, rows) -> FilterResult | None:
-        """A few inputs, the diagonal weight: stage 0 (and for m = 1 stage 1) straight from the
-        rows' plain floats, no A and b built; None when that does not settle the step (then
-        ``solve`` runs every stage, these too)."""
+    def _enforce_scalar(self, u_ref: np.ndarray, rows) -> FilterResult | None:
+        """m = 1: stages 0 and 1 straight from the rows' plain floats (no A and b built); None
+        when they do not settle the step (then ``solve`` runs every stage, these too)."""
         t0 = time.perf_counter()
-        m = self.m
         a_l, b_l = [], []
         for r in rows:
-            if type(r) is not Row or len(r.lg) != m:
+            if type(r) is not Row or len(r.lg) != 1:
                 return None
-            a_l.append(r.lg)
+            a_l.append(r.lg[0])
             b_l.append(-r.alpha_h - r.lf_h)
-        if m == 1:
-            found = scalar_floats(u_ref.item(), [a[0] for a in a_l], b_l, self.box)
-            if found is None:
-                return None
-            u_l, ms = [found[0]], found[1]
-        else:  # the clip of u_ref, if it meets every row (it is then the optimum)
-            r_l = u_ref.tolist()
-            u_l = [min(max(x, lo), hi) for x, lo, hi in zip(r_l, *self.box.ends, strict=True)]
-            ms = [sum([a * u for a, u in zip(row, u_l, strict=True)]) - b
-                  for row, b in zip(a_l, b_l, strict=True)]
-            if not (math.isfinite(sum(ms) + sum(r_l)) and holds_floats(ms, b_l)):
-                return None
+        found = scalar_floats(u_ref.item(), a_l, b_l, self.box)
+        if found is None:
+            return None
         self._prev_infeasible, self._was_infeasible = self._was_infeasible, False
-        return FilterResult(np.array(u_l), SHORTCUT, np.array(ms), np.array(b_l),
+        return FilterResult(np.array([found[0]]), SHORTCUT, np.array(found[1]), np.array(b_l),
                             elapsed_us(t0))
 
     def solve(self, u_ref, A, b, H: np.ndarray | None = None,
