@@ -276,13 +276,15 @@ class SampledData(Lesson):
             sc.Label("wall_label", sc.BLACK, text="wall p_M",
                      position=np.array([p["p_max"], v_top + 0.05, 0.0])),
             sc.Polyline("trail", sc.BLUE, points=self.trail(), width=2.5),
-            sc.Points("samples", sc.ORANGE, points=sc.lift(samples), size=0.02),
-            sc.Points("violations", sc.RED, points=sc.lift(bad[-2000:]), size=0.025),
+            sc.Points("samples", sc.ORANGE, points=sc.lift(samples), size=0.02,
+                      label="filter samples"),
+            sc.Points("violations", sc.RED, points=sc.lift(bad[-2000:]), size=0.025,
+                      label="violated (below tolerance)" if len(bad) else ""),
             sc.Point("state", sc.BLUE, position=np.array([*self.x, 0.0]), size=0.04),
             sc.Point("start", (250, 250, 250), position=np.array([p["p0"], p["v0"], 0.0]),
                      size=0.05, drag=("p0", "v0"), label="start (drag)"),
         ]
-        els += sc.comparison_trails(comparison, param="T")
+        els += sc.comparison_trails(comparison, param="T", first_color=2)  # orange: samples
         left = min(p["p0"], p["p_max"] - 1.2)
         span = max(p["p_max"] - left + 0.4, 2 * v_top)
         return sc.Scene(els, view="2d", center=(0.5 * (left + p["p_max"] + 0.3), 0.0, 0.0),

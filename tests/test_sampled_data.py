@@ -138,3 +138,25 @@ def test_the_view_framed_at_the_start_holds_the_whole_run(values):
     half = 0.5 * start.extent
     assert abs(label.position[1] - start.center[1]) < half
     assert np.abs(lesson.history["v"]).max() < half
+
+
+def test_the_legend_names_the_samples_and_only_drawn_violations_in_their_own_colours():
+    """The text points at the dots (samples) and the red (violated steps): the legend names
+    both, lists the red only when a step is violated, and no comparison trail wears the
+    samples' orange."""
+    from app.ui.scene.elements import legend_entries
+    from lessons.core.lesson import Comparison
+    from lessons.core.scene import ORANGE, RED
+
+    def legend(**kw):
+        lesson = SampledData(duration=1.5, **kw)
+        lesson.run()
+        runs = [Comparison(T, np.zeros((2, 3)), np.zeros(2), np.zeros(2))
+                for T in (0.005, 0.05, 0.1)]
+        return dict(legend_entries(lesson.scene(runs)))
+
+    broken, held = legend(), legend(condition="discrete")
+    assert broken["filter samples"] == ORANGE and held["filter samples"] == ORANGE
+    assert broken["violated (below tolerance)"] == RED
+    assert "violated (below tolerance)" not in held
+    assert all(color != ORANGE for name, color in broken.items() if name.startswith("T = "))

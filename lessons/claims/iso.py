@@ -36,8 +36,9 @@ ISO_15066 = (
                           holds(tol, n["rc"], "the CBF's smallest h [m]")),
           "the article's title; ISO/TS 15066"),
     Claim("iso-stopped", ISO,
-          "SSM's protective stops ({n:.0f}) hold the task for {ts:.1f} s, as long as the "
-          "person works within $S_p$ of the arm; the CBF's task waits {tc:.1f} s, only while "
+          "SSM holds the task for {ts:.1f} s in protective stops (number triggered: {n:.0f}), "
+          "as long as the person works within $S_p$ of the arm; the CBF's task waits "
+          "{tc:.1f} s, only while "
           "the box blocks the arm's way.",
           (SSM, CBF),
           lambda ms: {"ts": ms[0]["time_stopped"], "tc": ms[1]["time_stopped"],
