@@ -307,7 +307,10 @@ class ManyObstacles(Lesson):
                 out.append(Point("equilibrium", PURPLE, position=as3(point), size=0.045,
                                  label="c + R(x₀−c)/‖x₀−c‖ (collinear stop)"))
             if m["stuck"]:
-                out.append(Label("stuck_label", PURPLE, position=as3(self.position + [0, 0.25]),
+                # Below and left of the robot: above it, the text ran over the obstacle and
+                # target captions of the default notch (unreadable at 1400 x 900).
+                out.append(Label("stuck_label", PURPLE,
+                                 position=as3(self.position + [-1.0, -1.0]),
                                  text="stuck: u* = 0 short of the target"))
         if self._map is not None and self._map.key == StuckMap.key_of(self.p):
             out.append(self._map.points())

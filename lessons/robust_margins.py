@@ -32,6 +32,7 @@ from .robust_text import TEXT
 
 ROBOTS = ("cart", "disk")
 RESERVE = 0.1  # of the cart's braking, kept out of its barrier
+V_TOP = 1.8  # m/s: the cart's phase plane is framed to ±V_TOP (the wall is drawn that tall)
 
 
 class RobustMargins(Lesson):
@@ -242,16 +243,20 @@ class RobustMargins(Lesson):
             sc.Points("violations", sc.RED, points=sc.lift(bad[-2000:]), size=0.025),
             sc.Point("state", sc.BLUE, position=sc.as3(self.x), size=0.04),
         ]
+        extent = 1.5 * p["p_max"] + 1.0
         if self.cart:
-            wall = np.array([[p["p_max"], -1.5], [p["p_max"], 1.5]])
+            # The default PD push peaks near 1.6 m/s: frame ±V_TOP so the whole arc and the
+            # wall's label stay on the canvas (a 2.5 m view cut both at 1400 x 900).
+            wall = np.array([[p["p_max"], -V_TOP], [p["p_max"], V_TOP]])
             els += [sc.Polyline("wall", sc.BLACK, points=sc.lift(wall), width=2.0),
                     sc.Label("wall_label", sc.BLACK, text="wall p_M",
-                             position=np.array([p["p_max"], 1.6, 0.0]))]
+                             position=np.array([p["p_max"], V_TOP + 0.1, 0.0]))]
             axes = ("p [m]", "v [m/s]")
+            extent = max(extent, 2 * (V_TOP + 0.3) / 1.25)
         else:
             els.append(sc.Sphere("obstacle", sc.RED, center=sc.as3(self.barrier.center),
                                  radius=p["radius"], opacity=0.6, alarm=bool(len(bad))))
             axes = ("x [m]", "y [m]")
         els += sc.comparison_trails(comparison, param="d_max")
         return sc.Scene(els, view="2d", center=(0.5 * p["p_max"], 0.0, 0.0),
-                        extent=1.5 * p["p_max"] + 1.0, axis_labels=axes)
+                        extent=extent, axis_labels=axes)

@@ -160,3 +160,18 @@ def test_study_answers_are_what_the_text_claims(exercise, answer):
 
     outcome = check("robust-margins", exercise, answer)
     assert outcome.correct and outcome.answer == answer and outcome.clear
+
+
+@pytest.mark.parametrize("margin", ["none", "worst-case"])
+def test_the_cart_view_holds_the_whole_arc_and_the_wall_label(margin):
+    """The 2-D view shows center ± MARGIN_2D·extent/2 each way; the default push peaks above
+    1.6 m/s, which a 2.5 m view cut off together with the wall's label."""
+    from app.ui.scene.camera import MARGIN_2D
+
+    lesson = RobustMargins(margin=margin)
+    lesson.run()
+    scene = lesson.scene()
+    half = 0.5 * MARGIN_2D * scene.extent
+    top = max(float(np.abs(lesson.history["y"]).max()),
+              float(scene.by_name()["wall_label"].position[1]))
+    assert top > 1.6 and top + 0.1 < scene.center[1] + half
