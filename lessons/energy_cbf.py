@@ -263,17 +263,21 @@ class EnergyCBF(RobotLesson):
 
     # -- the filters ------------------------------------------------------------------------
     def arm_state(self, i: int, factor: bool) -> ArmState:
-        """Arm i as the last pass left it; ``factor`` adds D⁻¹ and D's factor (discrete)."""
-        state = ArmState(self.Q[i], self.V[i], self.P[i], self.J[i], self.team.mass_block(i),
-                         self.nle[i], self.G[i], h=self._hs[i], J_h=self.J_h[i])
-        if factor:
-            U, d = self.team.factor_parts()
-            if len(self.modes) == 1:  # the whole model is this arm: no slicing
-                state.D_inv, state.U, state.d = self.D_inv, U, d
-            else:
-                b = slice(self.nv * i, self.nv * i + self.nv)
-                state.D_inv, state.U, state.d = self.D_inv[b, b], U[b, b], d[b]
-        return state
+        """Arm i as the last pass left it; ``factor`` adds D⁻¹ and D's factor (discrete), and
+        then the kinetic energy comes from the factor (½‖diag(d)^½ Uᵀq̇‖²) instead of D."""
+        v = self.V[i]
+        if not factor:
+            return ArmState(self.Q[i], v, self.P[i], self.J[i], self.team.mass_block(i),
+                            self.nle[i], self.G[i], h=self._hs[i], J_h=self.J_h[i])
+        U, d = self.team.factor_parts()
+        D_inv = self.D_inv
+        if len(self.modes) > 1:  # else the whole model is this arm: no slicing
+            b = slice(self.nv * i, self.nv * i + self.nv)
+            D_inv, U, d = D_inv[b, b], U[b, b], d[b]
+        y = v @ U
+        y *= y
+        return ArmState(self.Q[i], v, self.P[i], self.J[i], None, self.nle[i], self.G[i],
+                        D_inv, U, d, h=self._hs[i], J_h=self.J_h[i], kinetic=0.5 * float(y @ d))
 
     def command(self, i: int, mode: str, report: bool) -> np.ndarray:
         """The velocity command this arm's filter sends to its embedded controller.
@@ -300,9 +304,9 @@ class EnergyCBF(RobotLesson):
                 res = filt.enforce(self.qdot_des, [], cone=cone)
                 if report:  # the cone's tangent row, built when the equation panel reads it
                     self.live.defer_rows(self._tangent(cone, self.energy.values(arm)[0], res.u))
-            else:
+            else:  # the row straight into the filter (what ``enforce`` would stack)
                 row = self.energy.row(arm, self.condition)
-                res = filt.enforce(self.qdot_des, [row])
+                res = filt.solve(self.qdot_des, row.lg_h[None], np.array([row.b]))
                 if report:
                     self.live.rows = [row]
             if report:

@@ -82,21 +82,24 @@ class EnergyBarrier:
             found = arm._values = (-kinetic + self.gamma_e * h, kinetic, h, J_h)
         return found
 
-    def terms(self, arm: ArmState) -> dict[str, float]:
-        """The input-free terms of ḣ_D, one by one, for the equation panel."""
+    def terms(self, arm: ArmState, Kv: np.ndarray | None = None) -> dict[str, float]:
+        """The input-free terms of ḣ_D, one by one, for the equation panel (``Kv``: K q̇,
+        when the caller has it)."""
         found = arm._terms
         if found is None:
             v, J_h = arm.v, self.values(arm)[3]
             found = arm._terms = {
-                "γ_e J_h q̇": self.gamma_e * float(J_h @ v), "q̇ᵀK q̇": float(v @ (self.K * v)),
+                "γ_e J_h q̇": self.gamma_e * float(J_h @ v),
+                "q̇ᵀK q̇": float(v @ (self.K * v if Kv is None else Kv)),
                 "Gᵀq̇": 0.0 if self.gravity_compensation else float(arm.G @ v)}
         return found
 
     def row(self, arm: ArmState, cond: Condition) -> Row:
-        """The continuous condition ḣ_D >= -α(h_D) as one row in u."""
+        """The continuous condition ḣ_D >= -α(h_D) as one row in u: a = -K q̇."""
         h_D = self.values(arm)[0]
-        lf = sum(self.terms(arm).values())
-        return Row(self.name, h_D, lf, -self.K * arm.v, cond.allowance(h_D))
+        Kv = self.K * arm.v
+        lf = sum(self.terms(arm, Kv).values())
+        return Row(self.name, h_D, lf, np.negative(Kv, out=Kv), cond.allowance(h_D))
 
     def cone(self, arm: ArmState, cond: Condition) -> QuadraticCone:
         """The discrete condition h_D(x_{k+1}) >= floor over one step, as a cone in u."""
