@@ -53,7 +53,7 @@ energy of the relative motion going into the body region, a spring of stiffness 
 carry at most $F_{max}$:
 
 $$\tfrac12 \mu\, v_{rel}^2 \le \frac{F_{max}^2}{2k} \quad\Longrightarrow\quad
-v_{rel,max} = \frac{F_{max}}{\sqrt{\mu k}}, \qquad \mu = \Big(\frac{1}{m_H} +
+v_{\mathrm{rel,max}} = \frac{F_{max}}{\sqrt{\mu k}}, \qquad \mu = \Big(\frac{1}{m_H} +
 \frac{1}{m_R}\Big)^{-1}$$
 
 with $m_H$ the body region's effective mass and $m_R$ the robot's (half its moving mass plus

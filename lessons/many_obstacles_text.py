@@ -12,8 +12,9 @@ $$u^\ast = \underset{|u_j| \le u_{max}}{\mathrm{arg\,min}}\; \lVert u - u_{des} 
 
 with the nominal law $u_{des} = K\,R(\theta)(x_{tgt} - x)$, where $R(\theta)$ turns the
 proportional command by an angle $\theta$ (zero unless you ask for the remedy below). Each row
-is a half-plane in input space; the inset draws their intersection with the input box in
-green, $u_{des}$ in orange and the answer $u^\ast$ in blue.
+is a half-plane in input space; the inset draws their intersection in green, the input box as
+the black square (the admissible inputs are the green inside it), $u_{des}$ in orange and the
+answer $u^\ast$ in blue.
 
 **When the rows can be met at all.** The article warns that several constraints must leave a
 non-empty feasible region. For this robot they always do: while every $h_i \ge 0$, the right
@@ -31,9 +32,9 @@ $$2 (x - c_i)^\top u \;\ge\; -2 \lVert v \rVert^2 - 2\gamma\, \dot h_i - \gamma^
 
 Approaching a disk fast makes the right side large: the row asks for a braking acceleration,
 and the box may not have it. Two disks can also ask for braking in directions that no single
-input of the box serves. {{claim:mo-double}} On such a step the inset's green region is empty,
-the title says so, and the readout names the reason; the filter then applies its documented
-fallback (the input that violates the rows least), and the purple marks show where.
+input of the box serves. {{claim:mo-double}} On such a step no green lies inside the black
+square, the title says so, and the readout names the reason; the filter then applies its
+documented fallback (the input that violates the rows least), and the purple marks show where.
 
 **Stuck on the boundary.** Put the start, one disk's centre $c$ and the target on one line, the
 target beyond the disk. Along that line write $x = c + r\,e$ with $e$ the unit vector from $c$
@@ -66,5 +67,5 @@ the remedy is measured, not promised.
 **Try it.** Drag the disks apart until the notch opens into a passage, or together until it
 closes; add disks with `count`; turn $\theta$ and watch the map change. With the double
 integrator, raise $\gamma$ until steps become infeasible and compare where the inset's
-region vanishes with where the robot crosses a disk.
+green leaves the black square with where the robot crosses a disk.
 """
