@@ -33,7 +33,7 @@ PUMA_WRIST = (
                       "g20": ms[2]["gap_min_mm"]},
           lambda n, tol: (larger(n["g1"], n["g5"], "closest gap [mm], γ = 1 vs 5"),
                           larger(n["g5"], n["g20"], "closest gap [mm], γ = 5 vs 20")),
-          "Fig. 7"),
+          "eq. (12)"),  # the article runs this scene at γ = 5 only: no figure compares γ
     Claim("pw-sampling", PW,
           "Up to $\\gamma = 200$, the gain's bound, the gap stays positive ({g200:.4f} mm at "
           "$\\gamma = 200$): the held step's curved arc costs nothing measurable.",
