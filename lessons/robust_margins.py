@@ -107,8 +107,10 @@ class RobustMargins(Lesson):
     compare_values = (0.5, 1.0, 2.0)
     compare_signal = "h"
     sweep_values = (0.25, 0.5, 1.0, 1.5, 2.0, 3.0)
-    sweep_variants = {"no margin": {"margin": "none"}, "worst case": {"margin": "worst-case"},
-                      "ISSf": {"margin": "issf"}}
+    # Names read in the sweep blurb ("for the nominal row, worst-case margin and ISSf term").
+    sweep_variants = {"nominal row": {"margin": "none"},
+                      "worst-case margin": {"margin": "worst-case"},
+                      "ISSf term": {"margin": "issf"}}
     tolerance = Tolerance(
         "h_min", 1e-4, "m", "the filter decides once per millisecond and holds its input and "
         "the disturbance for the step; where the row has no authority (the cart at rest on "
