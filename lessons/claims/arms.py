@@ -74,27 +74,33 @@ ENERGY_CBF = (
                           violated(tol, n["k20"], "kinematic, γ = 20 [mm]"),
                           violated(tol, n["none"], "no filter [mm]")),
           "Fig. 8"),
+    # The continuous energy runs chatter at the obstacle, and a chattering run is sensitive:
+    # a start posture moved by 1e-15 rad moves the gap at γ = 5 between 0.32 and 0.36 mm and
+    # at γ = 50 between -0.005 and +0.005 mm (tests/test_claims_robust.py). So these
+    # sentences state bands and bounds that every such run meets, not digits one run gave.
     Claim("ec-fig9", EC,
-          "The energy filter keeps the wrist clear where the kinematic one fails: "
-          "{e5:.2f} mm at $\\gamma = 5$, {e20:.3f} mm at $\\gamma = 20$, {e50:.4f} mm at "
-          "$\\gamma = 50$.",
-          (EE[5.0], EE[20.0], EE[50.0]),
-          lambda ms: {"e5": ms[0]["gap_min_mm"], "e20": ms[1]["gap_min_mm"],
-                      "e50": ms[2]["gap_min_mm"]},
-          lambda n, tol: tuple(holds(tol, n[k], f"energy, {k} [mm]")
-                               for k in ("e5", "e20", "e50")),
+          "The energy filter keeps the wrist clear where the kinematic one fails: by about a "
+          "third of a millimetre at $\\gamma = 5$ and by a few hundredths of a millimetre at "
+          "$\\gamma = 20$, where the arm settles against the safety radius.",
+          (EE[5.0], EE[20.0]),
+          lambda ms: {"e5": ms[0]["gap_min_mm"], "e20": ms[1]["gap_min_mm"]},
+          lambda n, tol: (holds(tol, n["e5"], "energy, γ = 5 [mm]"),
+                          between(n["e5"], 0.2, 0.5, "about a third of a mm, γ = 5"),
+                          holds(tol, n["e20"], "energy, γ = 20 [mm]"),
+                          between(n["e20"], 0.02, 0.1, "a few hundredths of a mm, γ = 20")),
           "Fig. 9"),
     Claim("ec-dips", EC,
-          "At $\\mathrm{{d}}t$ = 1 ms the energy filter dips {d200:.3f} mm into the safety "
-          "radius at $\\gamma = 200$, about a hundredth of a millimetre; with "
-          "$\\gamma_e = 300$ it enters by {d300:.2f} mm already at $\\gamma = 5$; with "
-          "$\\mathrm{{d}}t$ = 5 ms and $\\gamma = 200$ ($\\gamma\\,\\mathrm{{d}}t = 1$) it enters "
-          "by {ddt:.2f} mm.",
+          "At $\\mathrm{{d}}t$ = 1 ms the energy filter dips about a hundredth of a "
+          "millimetre into the safety radius at $\\gamma = 200$; with $\\gamma_e = 300$ it "
+          "enters by more than a tenth of a millimetre already at $\\gamma = 5$; with "
+          "$\\mathrm{{d}}t$ = 5 ms and $\\gamma = 200$ ($\\gamma\\,\\mathrm{{d}}t = 1$) it "
+          "enters by {ddt:.2f} mm.",
           (EE[200.0], EE_300, EE_DT5),
           lambda ms: {"d200": -ms[0]["gap_min_mm"], "d300": -ms[1]["gap_min_mm"],
                       "ddt": -ms[2]["gap_min_mm"]},
           lambda n, tol: (between(n["d200"], 0.005, 0.03, "dip at γ = 200 [mm]"),
                           violated(tol, -n["d300"], "γ_e = 300, γ = 5 [mm]"),
+                          above(n["d300"], 0.1, "more than a tenth of a mm, γ_e = 300"),
                           violated(tol, -n["ddt"], "dt = 5 ms, γ = 200 [mm]")),
           ""),
     Claim("ec-discrete", EC,
@@ -107,16 +113,16 @@ ENERGY_CBF = (
                                for k in ("c20", "c200", "c2000")),
           "eq. (14)"),
     Claim("ec-stall", EC,
-          "At the defaults the arm stalls at the obstacle: $q_1$ ends at {q1:.2f} rad, where "
+          "At the defaults the arm stalls at the obstacle: $q_1$ ends at {q1:.1f} rad, where "
           "the unfiltered arm turns on to {qn:.2f} rad, and the continuous condition holds it "
-          "there by chattering, {tv:.0f} rad/s of jumps in its command per second over the "
-          "last second. The discrete condition holds it with a steady command: {tvd:.1f} rad/s "
-          "per second.",
+          "there by chattering, more than 500 rad/s of jumps in its command per second over "
+          "the last second. The discrete condition holds it with a steady command: "
+          "{tvd:.1f} rad/s per second.",
           (EE[20.0], EN, ED[20.0]),
           lambda ms: {"q1": ms[0]["q1_final"], "qn": ms[1]["q1_final"],
                       "tv": ms[0]["cmd_variation_per_s"], "tvd": ms[2]["cmd_variation_per_s"]},
           lambda n, tol: (larger(n["qn"], n["q1"], "final q1 [rad], unfiltered vs energy"),
-                          above(n["tv"], 100.0, "command variation, continuous [rad/s per s]"),
+                          above(n["tv"], 500.0, "command variation, continuous [rad/s per s]"),
                           below(n["tvd"], 100.0, "command variation, discrete [rad/s per s]")),
           ""),
 )
