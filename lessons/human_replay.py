@@ -119,7 +119,8 @@ discrete form (lesson 6): $h$ at the next step, with $\dot d' = \dot d + \mathrm
 and $d' = d + \mathrm{d}t\,\dot d'$, must be at least $(1 - \gamma\,\mathrm{d}t)\,h$ now. In the
 single number $\dot d'$ that is one exact bound, $\dot d' \ge r$, whose input coefficient
 $\mathrm{d}t\, n^\top J$ does not vanish at $\dot d = 0$. {{claim:hr-discrete}}
-{{claim:hr-gamma1}} The `reason` readout names the cause of each infeasible step in words.
+{{claim:hr-gamma1}} The Live QP panel's *why infeasible* line names the cause of each
+infeasible step in words.
 
 **What Figure 13 compares.** {{claim:hr-fig13}}
 

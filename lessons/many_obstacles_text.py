@@ -33,8 +33,9 @@ $$2 (x - c_i)^\top u \;\ge\; -2 \lVert v \rVert^2 - 2\gamma\, \dot h_i - \gamma^
 Approaching a disk fast makes the right side large: the row asks for a braking acceleration,
 and the box may not have it. Two disks can also ask for braking in directions that no single
 input of the box serves. {{claim:mo-double}} On such a step no green lies inside the black
-square, the title says so, and the readout names the reason; the filter then applies its
-documented fallback (the input that violates the rows least), and the purple marks show where.
+square, the title says so, and the Live QP's *why infeasible* line names the reason; the
+filter applies its documented fallback (the input that violates the rows least), and the
+purple marks show where.
 
 **Stuck on the boundary.** Put the start, one disk's centre $c$ and the target on one line, the
 target beyond the disk. Along that line write $x = c + r\,e$ with $e$ the unit vector from $c$

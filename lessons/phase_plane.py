@@ -92,8 +92,8 @@ $\gamma\, v_M \ge u_M$ (tested for $\gamma$ from 1 to 25).
 That last proviso is the article's warning about several barriers at once: $h_4$ lets $v$ fall
 no faster than $\gamma (v - v_m)$, so braking at full $u_m$ near $v = 0$ needs
 $\gamma |v_m| \ge |u_m|$; below that, $h_1$ and $h_4$ can ask for inputs that exclude each
-other, under either condition. The red marks and the `reason` column say which case a step
-was.
+other, under either condition. The red marks show where a step was infeasible, and the Live
+QP panel's *why infeasible* line says which case it was.
 
 **Chattering at the wall.** {{claim:pp-chatter}} The cause is the row of $h_2$: on its $v > 0$
 branch $h_2 = p - p_m$ does not contain the input at all, and on the $v \le 0$ branch its input
