@@ -232,6 +232,7 @@ class HumanReplay(Lesson):
                            else self.robot.model.velocityLimit.copy())
         self.recording = _recording(p["recording"])
         self.rec_t = (self.recording.t - self.recording.t[0]) / p["speed"]
+        self._rec_times = self.rec_t.tolist()  # plain floats: compared every control step
         self._truth_setup()
         method = "fd" if p["differentiator"] == "finite-difference" else "savgol"
         self.estimator = ObstacleEstimator(method, p["savgol_window"], p["savgol_order"],
@@ -241,6 +242,7 @@ class HumanReplay(Lesson):
         self.filter = SafetyFilter(nv, k, -1.0, 1.0)
         n_delay = round(p["delay"] / p["dt"])
         self.n_delay = n_delay
+        self._plain: tuple[tuple[float, float, float], float] | None = None  # see _set_box
         self.q_cmd = self.robot.q_home.copy()
         self.v_cmd = np.zeros(nv)
         self._q_hist = np.tile(self.q_cmd, (self.n_steps + 1, 1))
@@ -282,13 +284,14 @@ class HumanReplay(Lesson):
                                for i in range(3)])
         step = grid[1] - grid[0]
         self._truth_t = grid
+        self._truth_step = float(grid[1] - grid[0])
         self._truth_p = pos
         from scipy.signal import savgol_filter  # here: importing scipy.signal costs ~0.7 s
 
         self._truth_v = savgol_filter(pos, 21, 3, deriv=1, delta=step, axis=0)
 
     def _truth(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        i = min(int(t / (self._truth_t[1] - self._truth_t[0])), len(self._truth_t) - 1)
+        i = min(int(t / self._truth_step), len(self._truth_t) - 1)
         return self._truth_p[i], self._truth_v[i]
 
     # -- nominal task ---------------------------------------------------------------------------
@@ -304,10 +307,11 @@ class HumanReplay(Lesson):
     # -- one control step -------------------------------------------------------------------------
     def _observe(self) -> None:
         """Feed the estimator every sample that has arrived by now."""
-        while self._next_sample < len(self.rec_t) and self.rec_t[self._next_sample] <= self.t:
-            i = self._next_sample
-            self.estimator.push(self.rec_t[i], self.recording.p[i])
-            self._next_sample += 1
+        times, i = self._rec_times, self._next_sample
+        while i < len(times) and times[i] <= self.t:
+            self.estimator.push(times[i], self.recording.p[i])
+            i += 1
+        self._next_sample = i
 
     def rows(self, terms: DistanceTerms) -> list[Row]:
         """The same rows as objects, for the live equation panel."""
@@ -316,13 +320,14 @@ class HumanReplay(Lesson):
     def _objective(self, q, v, t_eff: float, kinematics=None) -> tuple[np.ndarray, np.ndarray]:
         """H and the unconstrained optimum of QP (18)'s objective at the filter's state
         (``kinematics``: this state's ``Cobot.points``, when the step already has them)."""
-        P, Js, drifts, _ = kinematics or self.robot.points(q, v)
-        p_ee, J, drift = P[-1], Js[-1], drifts[-1]  # the tool point is the end effector
+        P, Js, drifts, vels = kinematics or self.robot.points(q, v)
+        J = Js[-1]  # the tool point is the end effector
         p_ref, v_ref, a_ref = self.reference(t_eff)
-        u_des = a_ref + self.KP * (p_ref - p_ee) + self.KD * (v_ref - J @ v)
+        # u_des - J̇q̇ of the end effector, whose velocity J q̇ the pass has computed
+        task = a_ref + self.KP * (p_ref - P[-1]) + self.KD * (v_ref - vels[-1]) - drifts[-1]
         qdd_post = self.KP_POST * (self.robot.q_home - q) - self.KD_POST * v
         M = J.T @ J + self._eps_eye
-        rhs = J.T @ (u_des - drift) + POSTURE_WEIGHT * qdd_post
+        rhs = J.T @ task + POSTURE_WEIGHT * qdd_post
         _, x, info = dposv(M, rhs)  # M is SPD (JᵀJ + εI): Cholesky, LAPACK without numpy's wrap
         return 2.0 * M, x if info == 0 else np.linalg.solve(M, rhs)
 
@@ -346,10 +351,7 @@ class HumanReplay(Lesson):
         ee_filter = P[-1]
         H, u_ref = self._objective(q_f, v_f, t_eff, kinematics)
         dt = p["dt"]
-        vmax = np.minimum(p["qdot_max"], self.qdot_limit)
-        lo = np.maximum(-p["qddot_max"], (-vmax - self.v_cmd) / dt)
-        hi = np.minimum(p["qddot_max"], (vmax - self.v_cmd) / dt)
-        self.filter.set_box(np.minimum(lo, hi), np.maximum(lo, hi))
+        self._set_box(p, dt)
         res = self.filter.enforce(u_ref, [terms.rows], H=H)
         self.h_points = terms.h
         self.live.result = res
@@ -365,6 +367,24 @@ class HumanReplay(Lesson):
         self.v_cmd = self.v_cmd + dt * res.u
         self.q_cmd = self.q_cmd + dt * self.v_cmd
         self._q_hist[self.k + 1], self._v_hist[self.k + 1] = self.q_cmd, self.v_cmd
+
+    def _set_box(self, p: dict, dt: float) -> None:
+        """The joint box: |q̈| <= q̈_max, and q̈ that keeps |q̇| <= q̇_max within the step.
+
+        Mostly the box is plain ±q̈_max (every |q̇| at least q̈_max·dt below its bound): then
+        the box in force stays, with no arithmetic (``_plain``: the settings it holds for and
+        the speed up to which it does)."""
+        qdd, key = p["qddot_max"], (p["qdot_max"], p["qddot_max"], dt)
+        if self._plain is not None and self._plain[0] == key \
+                and float(np.abs(self.v_cmd).max()) <= self._plain[1]:
+            return
+        vmax = np.minimum(p["qdot_max"], self.qdot_limit)
+        lo = np.maximum(-qdd, (-vmax - self.v_cmd) / dt)
+        hi = np.minimum(qdd, (vmax - self.v_cmd) / dt)
+        self.filter.set_box(np.minimum(lo, hi), np.maximum(lo, hi))
+        plain = bool(np.all(lo == -qdd) and np.all(hi == qdd))
+        # 1e-9 relative to spare: within it, (±vmax - q̇)/dt rounds past ±q̈_max for certain
+        self._plain = (key, float(np.min(vmax)) - qdd * dt * (1.0 + 1e-9)) if plain else None
 
     def _actual(self) -> tuple[np.ndarray, np.ndarray]:
         j = max(self.k - self.n_delay, 0)
@@ -389,11 +409,10 @@ class HumanReplay(Lesson):
             ee_cmd = self.cmd_robot.ee(self.q_cmd, self.v_cmd)[0]
         ee_ref = self.reference(self.t)[0]
         d_min = float(true.d[i])
+        vectors = np.concatenate((p_true, P_a[-1], ee_cmd, ee_ref, q_a)).tolist()
         self.history.append([self.t, d_min, 1e3 * d_min, float(true.h.min()),
-                             float(self.h_points.min()), float(true.ddot[i]), i,
-                             *p_true.tolist(), *P_a[-1].tolist(), *ee_cmd.tolist(),
-                             *ee_ref.tolist(), *q_a.tolist(), terms.uncontrolled, reason,
-                             res.time_us], res.status)
+                             float(self.h_points.min()), float(true.ddot[i]), i, *vectors,
+                             terms.uncontrolled, reason, res.time_us], res.status)
 
     # -- drawing ---------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:

@@ -58,7 +58,7 @@ class ObstacleEstimator:
     def reset(self) -> None:
         """Forget all samples (a new run, or a tracker that lost the object for good)."""
         self._count = 0
-        self._cache: Estimate | None = None
+        self._cache: np.ndarray | None = None
 
     @property
     def count(self) -> int:
@@ -94,22 +94,30 @@ class ObstacleEstimator:
 
     def estimate(self) -> Estimate:
         """(p, v, a) at the time of the newest sample, as new arrays."""
-        if self._count == 0:
-            raise RuntimeError("no measurement yet: push a sample before estimating")
-        if self._cache is None:
-            t, p = self._t[: self._count], self._p[: self._count]
-            self._cache = _finite_differences(t, p) if self.method == "fd" else self._fit(t, p)
-        return tuple(x.copy() for x in self._cache)  # type: ignore[return-value]
+        p, v, a = self._pva().copy()
+        return p, v, a
 
     def predict(self, t: float) -> Estimate:
         """Constant-acceleration extrapolation of the estimate from the newest sample to ``t``.
 
         Compensates a known latency, or bridges a dropout; the error grows with the horizon
-        squared, so the caller should cap how far ahead it trusts this.
+        squared, so the caller should cap how far ahead it trusts this. One 3×3 product: a
+        lesson asks for it every control step, several times per tracker sample.
         """
-        p, v, a = self.estimate()
-        h = t - self._t[self._count - 1]
-        return p + v * h + 0.5 * a * h * h, v + a * h, a
+        pva = self._pva()
+        h = float(t - self._t[self._count - 1])
+        p, v, a = np.array(((1.0, h, 0.5 * h * h), (0.0, 1.0, h), (0.0, 0.0, 1.0))) @ pva
+        return p, v, a
+
+    def _pva(self) -> np.ndarray:
+        """The (3, 3) rows p, v, a of the newest sample's estimate, fitted once per sample."""
+        if self._count == 0:
+            raise RuntimeError("no measurement yet: push a sample before estimating")
+        if self._cache is None:
+            t, p = self._t[: self._count], self._p[: self._count]
+            fit = _finite_differences(t, p) if self.method == "fd" else self._fit(t, p)
+            self._cache = np.array(fit)
+        return self._cache
 
     def _fit(self, t: np.ndarray, p: np.ndarray) -> Estimate:
         if self.ready and _uniform(t, self._dt):

@@ -59,25 +59,37 @@ class BrakingDistance:
     def values(self, P: np.ndarray, vel: np.ndarray, p_o: np.ndarray, v_o: np.ndarray,
                margin: float = 0.0) -> DistanceTerms:
         """d, ḋ and h without rows (scoring against the truth)."""
-        d, ddot, _, _, _ = self.gaps(P, vel, p_o, v_o, margin)
-        return DistanceTerms(d, ddot, self._h(d, ddot), None)
+        r = P - p_o
+        dist = np.sqrt(np.einsum("ij,ij->i", r, r)) + 1e-12
+        d = dist - (self.radii + margin)
+        ddot = np.einsum("ij,ij->i", r, vel - v_o) / dist
+        return DistanceTerms(d, ddot, d - self._braking(ddot), None)
 
-    def _h(self, d: np.ndarray, ddot: np.ndarray) -> np.ndarray:
-        """Both branches at once: min(ḋ, 0)² is ḋ² while closing and 0 while moving apart."""
-        return d - np.minimum(ddot, 0.0) ** 2 * (0.5 / self.a_max)
+    def _braking(self, ddot: np.ndarray) -> np.ndarray:
+        """d - h on both branches at once: min(ḋ, 0)² is ḋ² while closing, 0 moving apart."""
+        return np.minimum(ddot, 0.0) ** 2 * (0.5 / self.a_max)
 
     def rows(self, P: np.ndarray, J: np.ndarray, drift: np.ndarray, vel: np.ndarray,
              p_o: np.ndarray, v_o: np.ndarray, a_o: np.ndarray, cond: Condition,
              margin: float = 0.0) -> DistanceTerms:
         """The condition for every point, as rows in q̈: continuous ḣ >= -α(h), or discrete
-        h(d_{k+1}, ḋ_{k+1}) >= floor (``_discrete``)."""
-        d, ddot, n, dist, v_rel = self.gaps(P, vel, p_o, v_o, margin)
-        h = self._h(d, ddot)
-        c = np.einsum("ij,ij->i", n, drift - a_o) + (np.einsum("ij,ij->i", v_rel, v_rel)
-                                                     - ddot**2) / dist
-        nJ = np.einsum("ki,kij->kj", n, J)  # d̈ = c + nᵀJ q̈
+        h(d_{k+1}, ḋ_{k+1}) >= floor (``_discrete``). Every control point at once, in as few
+        numpy calls as it takes: on 14 points each call costs more than its arithmetic."""
+        # Offsets of position, velocity and acceleration in one subtraction, and every dot
+        # product with r = P - p_obs in one more: r·r, r·v_rel, r·(P̈₀ - a_obs).
+        R = np.array((P, vel, drift)) - np.array((p_o, v_o, a_o))[:, None, :]
+        r, v_rel = R[0], R[1]
+        dots = np.einsum("ij,kij->ki", r, R)
+        dist = np.sqrt(dots[0]) + 1e-12
+        inv = 1.0 / dist
+        d = dist - (self.radii + margin)
+        ddot = dots[1] * inv
+        brake = self._braking(ddot)
+        h = d - brake
+        c = (dots[2] + np.einsum("ij,ij->i", v_rel, v_rel) - ddot * ddot) * inv
+        nJ = (r[:, None, :] @ J)[:, 0] * inv[:, None]  # d̈ = c + nᵀJ q̈
         if cond.discrete:
-            return self._discrete(d, ddot, h, c, nJ, cond)
+            return self._discrete(d, ddot, h, brake, c, nJ, cond)
         closing = ddot <= 0
         k = np.where(closing, -ddot / self.a_max, 0.0)  # >= 0: pushing d̈ up raises ḣ
         A = k[:, None] * nJ
@@ -88,20 +100,21 @@ class BrakingDistance:
                                                   stuck if stuck.any() else None),
                              int(stuck.sum()))
 
-    def _discrete(self, d, ddot, h, c, nJ, cond: Condition) -> DistanceTerms:
+    def _discrete(self, d, ddot, h, brake, c, nJ, cond: Condition) -> DistanceTerms:
         """h(d_{k+1}, ḋ_{k+1}) >= floor with the step's own integration, ḋ_{k+1} = ḋ + T d̈ and
         d_{k+1} = d + T ḋ_{k+1} (d̈ linearised in q̈ over the step). In the one number ḋ_{k+1}
         the next h, d + Tḋ' - (ḋ'₋)²/(2a_max), is concave and increasing, so the condition is
         exactly ḋ_{k+1} >= r: one row per point, whose input coefficient T nᵀJ does not vanish
         as ḋ -> 0 (the continuous row's -ḋ/a_max nᵀJ does)."""
         T, a = cond.period, self.a_max
-        drop = T * cond.allowance_many(h)  # h - floor
-        room = d - h + drop  # d - floor
+        alpha = cond.allowance_many(h)  # (h - floor)/T
+        room = brake + T * alpha  # d - floor
+        # room >= 0: r = r₋ <= 0 solves d + T r - r²/(2a) = floor; room < 0: r = -room/T > 0
+        # (then r₋ = -0). Both as one sum, no np.where.
         up = np.maximum(room, 0.0)
-        # room >= 0: r <= 0 solves d + T r - r²/(2a) = floor; room < 0: r = -room/T > 0.
-        r = np.where(room >= 0, (-2.0 * a) * up / (a * T + np.sqrt((a * T) ** 2 + 2.0 * a * up)),
-                     room * (-1.0 / T))
-        slope = T - np.minimum(r, 0.0) / a  # dh'/dḋ' at r, >= T
-        lf = (slope * (ddot + T * c - r) - drop) / T
-        return DistanceTerms(d, ddot, h, RowBlock(self.names, h, lf, slope[:, None] * nJ,
-                                                  drop / T))
+        r_neg = (-2.0 * a) * up / (a * T + np.sqrt((a * T) ** 2 + (2.0 * a) * up))
+        r = r_neg + np.minimum(room, 0.0) * (-1.0 / T)
+        slope = 1.0 - r_neg / (a * T)  # (dh'/dḋ' at r)/T, >= 1
+        lf = slope * (ddot - r + T * c) - alpha
+        return DistanceTerms(d, ddot, h, RowBlock(self.names, h, lf, (T * slope)[:, None] * nJ,
+                                                  alpha))

@@ -155,16 +155,12 @@ def _model() -> CobotModel:
 
 
 # Levi-Civita symbol: (a × b)_i = ε_ijk a_j b_k, and the skew matrix [p]× = Σ_k p_k ε_·k· as
-# one product (p (k, 3) @ SKEW (3, 9) -> (k, 3, 3)).
+# one product (p (k, 3) @ SKEW (3, 9) -> (k, 3, 3)): every cross product below is a matmul
+# (np.cross spends ~30 µs moving axes, a three-operand einsum ~8 µs).
 EPS = np.zeros((3, 3, 3))
 EPS[0, 1, 2] = EPS[1, 2, 0] = EPS[2, 0, 1] = 1.0
 EPS[0, 2, 1] = EPS[2, 1, 0] = EPS[1, 0, 2] = -1.0
 SKEW = np.ascontiguousarray(-EPS.transpose(2, 0, 1).reshape(3, 9))  # [p]×_ij = -ε_ijk p_k
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b for (k, 3) arrays in one call (np.cross spends ~30 µs moving axes)."""
-    return np.einsum("ijk,nj,nk->ni", EPS, a, b)
 
 
 class Cobot:
@@ -191,9 +187,12 @@ class Cobot:
         # moved by the first j columns.
         self._col = np.array([f.parentJoint - 1 for f in frames])
         nv = self.model.nv
-        self._mask = (np.arange(nv)[None, :] <= self._col[:, None]).astype(float)[:, None, :]
+        carried = (np.arange(nv)[None, :] <= self._col[:, None]).astype(float)  # (k, nv)
+        self._mask = np.tile(carried, 2)[:, None, :]  # (k, 1, 2 nv): over [J | J̇] columns
+        self._carried = carried
+        self._v2 = np.zeros((2 * nv, 2))  # [[q̇, 0], [0, q̇]]: X @ it gives J q̇ and J̇ q̇
         self._frame_xyz = [self.data.oMf[f].translation for f in self._frame_ids]  # live views
-        self._state: tuple[np.ndarray, np.ndarray] | None = None
+        self._state: bytes | None = None
         self._terms: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
@@ -224,20 +223,25 @@ class Cobot:
         v = np.asarray(v, dtype=float)
         if q.shape != (self.nq,) or v.shape != (self.model.nv,):
             raise ValueError(f"q and v must have shape ({self.nq},), got {q.shape}, {v.shape}")
-        if self._state is not None and np.array_equal(q, self._state[0]) \
-                and np.array_equal(v, self._state[1]):
+        key = q.tobytes() + v.tobytes()  # bit-equal state: the last pass still holds
+        if key == self._state:
             return
         m, d = self.model, self.data
         pin.computeJointJacobiansTimeVariation(m, d, q, v)
         pin.updateFramePlacements(m, d)
         P = np.array(self._frame_xyz)
-        Jw = d.J
-        # Prefix sums over the chain: every joint's spatial velocity (v_O, ω) and its rate.
-        S = np.cumsum(np.concatenate((Jw, d.dJ)) * v, axis=1)[:, self._col].T
-        omega, acc_o, alpha = S[:, 3:6], S[:, 6:9], S[:, 9:12]
-        # J_P = J_v - [P]× J_ω over the joints that carry the point.
-        J = (Jw[:3] - (P @ SKEW).reshape(-1, 3, 3) @ Jw[3:]) * self._mask
-        vel = np.einsum("kij,j->ki", J, v)
-        drift = acc_o + _cross(alpha, P) + _cross(omega, vel)
-        self._terms = (P, J, drift, vel)
-        self._state = (q.copy(), v.copy())
+        nv, k = m.nv, len(P)
+        Jw = np.concatenate((d.J, d.dJ), axis=1)  # (6, 2 nv): [J | J̇], linear rows first
+        # [J_P | J̇_P] = [J_v | J̇_v] - [P]× [J_ω | J̇_ω] over the joints that carry the point:
+        # one (3k, 3) @ (3, 2 nv) product for every point.
+        X = (Jw[:3] - ((P @ SKEW).reshape(-1, 3) @ Jw[3:]).reshape(k, 3, 2 * nv)) * self._mask
+        self._v2[:nv, 0] = v
+        self._v2[nv:, 1] = v
+        Y = X.reshape(-1, 2 * nv) @ self._v2  # (3k, 2): v_P and (J̇_v + J̇_ω × P) q̇
+        vel = Y[:, 0].reshape(k, 3)
+        omega = (self._carried * v) @ Jw[3:, :nv].T  # (k, 3): each point's link ω
+        # ω × v_P as [ω]× v_P, batched
+        spin = ((omega @ SKEW).reshape(k, 3, 3) @ vel[:, :, None])[:, :, 0]
+        drift = Y[:, 1].reshape(k, 3) + spin
+        self._terms = (P, X[:, :, :nv], drift, vel)
+        self._state = key
