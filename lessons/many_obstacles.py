@@ -300,7 +300,8 @@ class ManyObstacles(Lesson):
         if len(h):
             bad = np.array([s in BAD for s in h.status], bool)
             pts = self.trail()[bad] if bad.any() else np.zeros((0, 3))
-            out.append(Points("infeasible", PURPLE, points=pts, size=0.05))
+            out.append(Points("infeasible", PURPLE, points=pts, size=0.05,
+                              label="infeasible step" if len(pts) else ""))
             m = final_state(h, self.target)
             point = self.boundary_equilibrium()
             if point is not None:

@@ -282,7 +282,7 @@ class PhasePlane(Lesson):
             Point("start", (250, 250, 250), position=np.array([p["p0"], p["v0"], 0.0]),
                   size=0.06, drag=("p0", "v0"), label="start (drag)"),
             Points("infeasible", RED, points=lift(np.array(self.bad_states).reshape(-1, 2)),
-                   size=0.03),
+                   size=0.03, label="infeasible step" if self.bad_states else ""),
         ]
         els += comparison_trails(comparison)
         els.append(Label("axes", ORANGE, position=np.array([p["p_max"] + 0.15, 0, 0]),

@@ -115,3 +115,16 @@ def test_the_legend_names_the_infeasible_region_only_where_one_is_drawn():
     assert labels() == [] and labels(barrier="hocbf") == []
     wide = dict(barrier="hocbf", alpha1=5.0, alpha2=5.0, v_min=-4.0, v_max=4.0)
     assert labels(**wide) == ["HOCBF row infeasible (continuous)"]
+
+
+def test_the_legend_names_the_red_infeasible_marks_only_when_there_are_some():
+    """The text says the red marks show the infeasible steps: the legend names them, and only
+    in a run that has some (pushing into the wall at the input limit, continuous condition)."""
+    from app.ui.scene.elements import legend_entries
+
+    def names(**kw):
+        lesson = PhasePlane(**kw)
+        lesson.run()
+        return [name for name, _ in legend_entries(lesson.scene())]
+    assert "infeasible step" not in names(duration=1.0)
+    assert "infeasible step" in names(u_des=5.0, duration=3.0)

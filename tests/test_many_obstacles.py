@@ -165,3 +165,15 @@ def test_the_study_answers_are_what_the_text_says(exercise, truth):
     other = next(c for c in GUIDES["many-obstacles"].exercise(exercise).choices if c != truth)
     wrong = check("many-obstacles", exercise, other)  # one run: the answer comes with it
     assert not wrong.correct and wrong.answer == truth and wrong.clear and wrong.detail
+
+
+def test_the_legend_names_the_purple_infeasible_marks_only_when_there_are_some():
+    """The text points at the purple marks of the double integrator's infeasible steps."""
+    from app.ui.scene.elements import legend_entries
+
+    def names(**kw):
+        lesson = ManyObstacles(**kw)
+        lesson.run()
+        return [name for name, _ in legend_entries(lesson.scene())]
+    assert "infeasible step" not in names()
+    assert "infeasible step" in names(system="double", gamma=4.0)
