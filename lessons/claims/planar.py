@@ -15,7 +15,7 @@ PP_WEAK = run(PP, u_max=1.0, duration=0.01)  # p_d depends on the bounds only
 PHASE_PLANE = (
     Claim("pp-fig3", PP,
           "Pushed left by $u_{{des}} = -1$ m/s², the cart comes within {m1:.3g} mm of $p_m$ "
-          "at $\\gamma = 1$, {m5:.3g} mm at $\\gamma = 5$ and {m25:.2g} mm at "
+          "at $\\gamma = 1$, about {m5:.1f} mm at $\\gamma = 5$ and {m25:.2g} mm at "
           "$\\gamma = 25$, and never reaches it.",
           (PP_G1, PP_G5, PP_G25),
           lambda ms: {"m1": 1e3 * ms[0]["margin_to_p_min"], "m5": 1e3 * ms[1]["margin_to_p_min"],
@@ -36,8 +36,8 @@ PHASE_PLANE = (
           "Fig. 2"),
     Claim("pp-leak", PP,
           "Push into the wall at the input limit ($u_{{des}} = u_M = 5$ m/s²) at "
-          "$\\gamma = 5$ and, under the continuous condition, {pct:.0f} % of the steps are "
-          "infeasible and the cart goes {over:.1f} mm through $p_M$ within the 5 s run.",
+          "$\\gamma = 5$ and, under the continuous condition, about half of the steps are "
+          "infeasible and the cart goes some {over:.0f} mm through $p_M$ within the 5 s run.",
           (PP_PUSH,),
           lambda ms: {"pct": 100 * ms[0]["infeasible_steps"] / ms[0]["steps"],
                       "over": -ms[0]["gap_min_mm"], "h": ms[0]["h_min"]},

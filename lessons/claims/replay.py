@@ -49,22 +49,25 @@ HUMAN_REPLAY = (
                       "nc": ms[0]["infeasible_conflict"]},
           lambda n, tol: (larger(n["na"], n["nc"], "rows without authority vs conflicts"),),
           ""),
+    # Counts of infeasible steps and the clearance of the continuous form move with
+    # round-off (a γ nudged by 1e-15 gave 34-41 steps and 19.8-24.8 mm): stated as bands.
     Claim("hr-continuous", HR,
-          "In that form the filter finds no admissible input on {n:.0f} "
-          "steps ({pct:.1f} % of the replay), all {nc:.0f} of them conflicts with the joint "
-          "limits: near $\\dot d = 0$ the row's input coefficient is small but not zero, so "
-          "meeting it would take more joint acceleration than allowed. A further {unc:.0f} "
-          "steps carry an opening-branch row that no input changes (counted as uncontrolled), "
-          "and the true clearance stays {gap:.1f} mm.",
+          "In that form the filter finds no admissible input on about half a percent of the "
+          "replay's steps, all or nearly all of them conflicts with the joint limits: near "
+          "$\\dot d = 0$ the row's input coefficient is small but not zero, so meeting it "
+          "would take more joint acceleration than allowed. A further hundred or so steps "
+          "carry an opening-branch row that no input changes (counted as uncontrolled), and "
+          "the true clearance stays about two centimetres.",
           (HR_CONT,),
           lambda ms: {"n": ms[0]["infeasible_steps"], "steps": ms[0]["steps"],
                       "pct": 100 * ms[0]["infeasible_steps"] / ms[0]["steps"],
                       "nc": ms[0]["infeasible_conflict"], "unc": ms[0]["uncontrolled_steps"],
                       "gap": ms[0]["gap_min_mm"]},
-          lambda n, tol: (larger(n["nc"], n["n"] - n["nc"], "conflicts vs other reasons"),
+          lambda n, tol: (larger(n["nc"], 9 * (n["n"] - n["nc"]), "conflicts vs 9x others"),
                           between(n["pct"], 0.2, 1.0, "infeasible steps [%]"),
-                          above(n["unc"], 10.0, "uncontrolled steps"),
-                          holds(tol, n["gap"], "closest [mm], continuous")),
+                          between(n["unc"], 50.0, 200.0, "uncontrolled steps"),
+                          holds(tol, n["gap"], "closest [mm], continuous"),
+                          between(n["gap"], 10.0, 40.0, "about two centimetres [mm]")),
           ""),
     Claim("hr-fig14", HR,
           "With the actuation delay $\\tau$ = 0.1 s the predictor keeps the arm {gp:.1f} mm "
