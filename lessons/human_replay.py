@@ -252,6 +252,9 @@ class HumanReplay(Lesson):
         self.line_center = P[-1].copy()
         self._center = self.line_center.tolist()
         self._eps_eye = POSTURE_WEIGHT * np.eye(nv)
+        self._task_gains = np.array((self.KP, self.KD, 1.0))
+        self._post_gains = POSTURE_WEIGHT * np.array((self.KP_POST, self.KD_POST))
+        self._post_home = POSTURE_WEIGHT * self.KP_POST * self.robot.q_home
         # The filter's pass of each step: with the predictor on, the robot reaches the state
         # the filter planned from n_delay steps later, so scoring reads the pass from then.
         self._passes = [(P.copy(), vel.copy())] * (n_delay + 1)
@@ -297,12 +300,14 @@ class HumanReplay(Lesson):
     # -- nominal task ---------------------------------------------------------------------------
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Back and forth along y through the start point: position, velocity, acceleration."""
-        w = 2 * math.pi / self.p["line_period"]
-        A = self.p["line_half_length"]
+        p = self.p
+        w = 2 * math.pi / p["line_period"]
+        A = p["line_half_length"]
         s, c = math.sin(w * t), math.cos(w * t)
         x, y, z = self._center
-        return (np.array([x, y + A * s, z]), np.array([0.0, A * w * c, 0.0]),
-                np.array([0.0, -A * w * w * s, 0.0]))
+        pos, vel, acc = np.array(((x, y + A * s, z), (0.0, A * w * c, 0.0),
+                                  (0.0, -A * w * w * s, 0.0)))  # one array: called per step
+        return pos, vel, acc
 
     # -- one control step -------------------------------------------------------------------------
     def _observe(self) -> None:
@@ -322,18 +327,21 @@ class HumanReplay(Lesson):
         (``kinematics``: this state's ``Cobot.points``, when the step already has them)."""
         P, Js, drifts, vels = kinematics or self.robot.points(q, v)
         J = Js[-1]  # the tool point is the end effector
-        p_ref, v_ref, a_ref = self.reference(t_eff)
-        # u_des - J̇q̇ of the end effector, whose velocity J q̇ the pass has computed
-        task = a_ref + self.KP * (p_ref - P[-1]) + self.KD * (v_ref - vels[-1]) - drifts[-1]
-        qdd_post = self.KP_POST * (self.robot.q_home - q) - self.KD_POST * v
+        # u_des - J̇q̇ of the end effector (whose velocity J q̇ the pass has computed):
+        # KP (p_ref - p) + KD (v_ref - ṗ) + (a_ref - J̇q̇) as one product
+        gap = np.array(self.reference(t_eff)) - np.array((P[-1], vels[-1], drifts[-1]))
+        task = self._task_gains @ gap
+        # ε q̈_post = ε (KP_POST (q_home - q) - KD_POST q̇)
+        post = self._post_home - self._post_gains @ np.array((q, v))
         M = J.T @ J + self._eps_eye
-        rhs = J.T @ task + POSTURE_WEIGHT * qdd_post
+        rhs = J.T @ task + post
         _, x, info = dposv(M, rhs)  # M is SPD (JᵀJ + εI): Cholesky, LAPACK without numpy's wrap
         return 2.0 * M, x if info == 0 else np.linalg.solve(M, rhs)
 
     def _filter_state(self) -> tuple[np.ndarray, np.ndarray, float]:
-        if self.p["predictor"] or self.n_delay == 0:
-            return self.q_cmd, self.v_cmd, self.t + self.p["delay"]
+        p = self.p
+        if p["predictor"] or self.n_delay == 0:
+            return self.q_cmd, self.v_cmd, self.t + p["delay"]
         j = max(self.k - self.n_delay, 0)
         return self._q_hist[j], self._v_hist[j], self.t
 
@@ -402,7 +410,7 @@ class HumanReplay(Lesson):
         P_a, vel_a = self._actual_points()
         p_true, v_true = self._truth(self.t)
         true = self.barrier.values(P_a, vel_a, p_true, v_true)
-        i = int(np.argmin(true.d))
+        i = int(true.d.argmin())
         if self.p["predictor"] or self.n_delay == 0:
             ee_cmd = ee_filter
         else:

@@ -115,16 +115,16 @@ class ObstacleEstimator:
             raise RuntimeError("no measurement yet: push a sample before estimating")
         if self._cache is None:
             t, p = self._t[: self._count], self._p[: self._count]
-            fit = _finite_differences(t, p) if self.method == "fd" else self._fit(t, p)
-            self._cache = np.array(fit)
+            self._cache = (np.array(_finite_differences(t, p)) if self.method == "fd"
+                           else self._fit(t, p))
         return self._cache
 
-    def _fit(self, t: np.ndarray, p: np.ndarray) -> Estimate:
+    def _fit(self, t: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """(3, 3) rows p, v, a."""
         if self.ready and _uniform(t, self._dt):
-            pva = self._coeffs @ p
-            return pva[0], pva[1], pva[2]
+            return self._coeffs @ p
         degree = self.order if self.ready else min(self._count - 1, 1)
-        return _polyfit(t, p, degree)
+        return np.array(_polyfit(t, p, degree))
 
 
 def _validate(method: str, window: int, order: int, rate_hz: float) -> None:
@@ -152,7 +152,7 @@ def _savgol_matrix(window: int, order: int, dt: float) -> np.ndarray:
 
 
 def _uniform(t: np.ndarray, dt: float) -> bool:
-    return bool(np.all(np.abs(np.diff(t) - dt) <= _UNIFORM_RTOL * dt))
+    return bool(np.abs(np.diff(t) - dt).max() <= _UNIFORM_RTOL * dt)
 
 
 def _polyfit(t: np.ndarray, p: np.ndarray, degree: int) -> Estimate:
