@@ -112,9 +112,10 @@ the nonlinear torques and the factor of $D$) and a cone instead of a half-plane.
 
 **Try it.** The solid robot, in the arm's own colours, runs the selected mode; the translucent
 ghosts run the other two on the same scene, tinted by mode (grey: no filter, red: kinematic,
-green: energy). Raise $\gamma$ until the red
-ghost hits the obstacle while the green one stays clear, or let the sweep find where each
-filter breaks; then switch the condition to *discrete*. The chart "h for several γ" runs the
+green: energy). With the default mode (energy) the solid arm is the energy filter and the ghosts
+are the unfiltered and the kinematic arms: raise $\gamma$ until the red ghost hits the obstacle
+while the solid arm stays clear (with `mode = kinematic` the green ghost is the energy filter),
+or let the sweep find where each filter breaks; then switch the condition to *discrete*. The chart "h for several γ" runs the
 solid robot's mode: set the mode to *kinematic* to see Figure 8, *energy* for Figure 9. The
 equation panel evaluates each term of the energy condition live.
 

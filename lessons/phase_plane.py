@@ -174,7 +174,7 @@ class PhasePlane(Lesson):
     tolerance = Tolerance(
         "h_min", 1e-9, "m or m/s", "the plant is integrated exactly (zero-order hold), so "
         "anything below round-off is the condition's own leak, not integration noise",
-        gap_mm=1e-6, columns=("h1", "h2", "h3", "h4"))
+        columns=("h1", "h2", "h3", "h4"))  # no overlap in mm: h2 and h4 are speeds
 
     _safe_set: tuple[tuple, np.ndarray] | None = None  # the bounds and their safe set
 

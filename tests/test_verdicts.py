@@ -59,7 +59,7 @@ def test_lesson4_energy_dip_inside_tolerance_holds_in_sweep_and_study_alike():
 
 def test_sweep_blurb_names_each_variant_once_and_the_judge():
     assert variant_list(["kinematic CBF", "energy CBF", "energy CBF, discrete"]) == \
-        "kinematic CBF; energy CBF and energy CBF, discrete"
+        "“kinematic CBF”, “energy CBF” and “energy CBF, discrete”"
     assert variant_list(["a", "b", "c"]) == "a, b and c"
     result = _result("sampled-data", (0.05,), {"x": {}}, duration=0.1)
     text = describe(result.plan, "T")

@@ -26,13 +26,14 @@ ZERO_COLOR = "#868e96"
 
 
 def variant_list(names: list[str]) -> str:
-    """"a", "a and b", "a; b and c": a semicolon between names that carry commas themselves
-    ("energy CBF, discrete"), so the list reads as three names, not four."""
+    """"a", "a and b", "a, b and c"; when a name carries a comma itself ("energy CBF,
+    discrete") every name is quoted, so the list reads as three names, not four."""
+    if any("," in n for n in names):
+        names = [f"“{n}”" for n in names]
     names = [html.escape(n) for n in names]
     if len(names) < 2:
         return "".join(names)
-    sep = "; " if any("," in n for n in names) else ", "
-    return sep.join(names[:-1]) + " and " + names[-1]
+    return ", ".join(names[:-1]) + " and " + names[-1]
 
 
 def describe(plan: SweepPlan, display: str) -> str:
