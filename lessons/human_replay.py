@@ -264,6 +264,7 @@ class HumanReplay(Lesson):
         p = self.p
         names = tuple(c.name for c in self.robot.control_points)
         self.barrier = BrakingDistance(names, self.robot.radii + p["safety_radius"], p["a_max"])
+        self._truth_batch: tuple[int, list] | None = None  # see _scored
         self.condition = Condition.make(p["condition"], "linear", p["gamma"], p["dt"])
 
     @classmethod
@@ -407,20 +408,42 @@ class HumanReplay(Lesson):
     def _record(self, res, terms: DistanceTerms, reason: int, ee_filter: np.ndarray) -> None:
         """Score against the truth: the actual (delayed) robot and the obstacle's real path."""
         q_a, _ = self._actual()
-        P_a, vel_a = self._actual_points()
-        p_true, v_true = self._truth(self.t)
-        true = self.barrier.values(P_a, vel_a, p_true, v_true)
-        i = int(true.d.argmin())
+        d_min, h_min, ddot, i, seen = self._scored()
         if self.p["predictor"] or self.n_delay == 0:
             ee_cmd = ee_filter
         else:
             ee_cmd = self.cmd_robot.ee(self.q_cmd, self.v_cmd)[0]
         ee_ref = self.reference(self.t)[0]
-        d_min = float(true.d[i])
-        vectors = np.concatenate((p_true, P_a[-1], ee_cmd, ee_ref, q_a)).tolist()
-        self.history.append([self.t, d_min, 1e3 * d_min, float(true.h.min()),
-                             float(self.h_points.min()), float(true.ddot[i]), i, *vectors,
-                             terms.uncontrolled, reason, res.time_us], res.status)
+        vectors = np.concatenate((ee_cmd, ee_ref, q_a)).tolist()
+        self.history.append([self.t, d_min, 1e3 * d_min, h_min, float(self.h_points.min()),
+                             ddot, i, *seen, *vectors, terms.uncontrolled, reason,
+                             res.time_us], res.status)
+
+    def _scored(self) -> tuple[float, float, float, int, list[float]]:
+        """This step's truth score: closest gap d, min h, the closest point's ḋ and index, and
+        the obstacle's true and the actual end effector's positions.
+
+        With the predictor on, the actual robot of the next n_delay steps is known already
+        (``_passes``: the filter planned it), and so is the obstacle's true path: those steps
+        are scored in one batch (``_truth_batch``, dropped when a live change may alter it)."""
+        batch = self._truth_batch
+        if batch is None or not 0 <= self.k - batch[0] < len(batch[1]):
+            batch = self._truth_batch = (self.k, self._score_ahead())
+        return batch[1][self.k - batch[0]]
+
+    def _score_ahead(self) -> list[tuple[float, float, float, int, list[float]]]:
+        passes = self._passes if self.p["predictor"] else self._passes[-1:]
+        P = np.array([p for p, _ in passes])  # (m, k, 3): the actual robot at steps k, k + 1, ..
+        vel = np.array([v for _, v in passes])
+        t = (self.k + np.arange(len(passes))) * self.p["dt"]  # each step's self.t
+        j = np.minimum((t / self._truth_step).astype(int), len(self._truth_t) - 1)
+        p_true, v_true = self._truth_p[j], self._truth_v[j]
+        true = self.barrier.values(P, vel, p_true[:, None, :], v_true[:, None, :])
+        i = true.d.argmin(axis=1)
+        at = np.arange(len(i))
+        seen = np.concatenate((p_true, P[:, -1]), axis=1).tolist()
+        return list(zip(true.d[at, i].tolist(), true.h.min(axis=1).tolist(),
+                        true.ddot[at, i].tolist(), i.tolist(), seen, strict=True))
 
     # -- drawing ---------------------------------------------------------------------------------
     def trail(self) -> np.ndarray:

@@ -58,11 +58,12 @@ class BrakingDistance:
 
     def values(self, P: np.ndarray, vel: np.ndarray, p_o: np.ndarray, v_o: np.ndarray,
                margin: float = 0.0) -> DistanceTerms:
-        """d, ḋ and h without rows (scoring against the truth)."""
+        """d, ḋ and h without rows (scoring against the truth). Leading axes batch: P, vel
+        (..., k, 3) with p_o, v_o (..., 1, 3) score many instants in one go."""
         r = P - p_o
-        dist = np.sqrt(np.einsum("ij,ij->i", r, r)) + 1e-12
+        dist = np.sqrt(np.einsum("...j,...j->...", r, r)) + 1e-12
         d = dist - (self.radii + margin)
-        ddot = np.einsum("ij,ij->i", r, vel - v_o) / dist
+        ddot = np.einsum("...j,...j->...", r, vel - v_o) / dist
         return DistanceTerms(d, ddot, d - self._braking(ddot), None)
 
     def _braking(self, ddot: np.ndarray) -> np.ndarray:
