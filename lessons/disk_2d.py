@@ -230,7 +230,7 @@ class Disk2D(Lesson):
                   end=as3(self.x + arrow_scale * clip_norm(self.u_des, 2 * p["u_max"]))),
             Arrow("u_arrow", BLUE, start=as3(self.x), end=as3(self.x + arrow_scale * self.u)),
         ]
-        els += comparison_trails(comparison)
+        els += comparison_trails(comparison, live=self.live_compare())
         if p["filter"] == "apf":  # where the potential field starts to push
             ring = p["radius"] + p["rho0"]
             a = np.linspace(0.0, 2 * np.pi, 73)

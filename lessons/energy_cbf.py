@@ -115,9 +115,10 @@ ghosts run the other two on the same scene, tinted by mode (grey: no filter, red
 green: energy). With the default mode (energy) the solid arm is the energy filter and the ghosts
 are the unfiltered and the kinematic arms: raise $\gamma$ until the red ghost hits the obstacle
 while the solid arm stays clear (with `mode = kinematic` the green ghost is the energy filter),
-or let the sweep find where each filter breaks; then switch the condition to *discrete*. The chart "h for several γ" runs the
-solid robot's mode: set the mode to *kinematic* to see Figure 8, *energy* for Figure 9. The
-equation panel evaluates each term of the energy condition live.
+or let the sweep find where each filter breaks; then switch the condition to *discrete*. The
+chart "h for several γ" runs the solid robot's mode:
+set the mode to *kinematic* to see Figure 8, *energy* for Figure 9. The equation panel
+evaluates each term of the energy condition live.
 
 **Another arm.** With the `robot` parameter the lesson simulates that arm with its own link
 inertias (and rotor inertia where its model has some). The models of example-robot-data have
@@ -424,7 +425,7 @@ class EnergyCBF(RobotLesson):
                               opacity=0.45 if solid else 0.25, center=self.P[i].copy(),
                               radius=max(p["wrist_radius"], 0.005),
                               alarm=self.tolerance.violated(gap_mm)))
-        els += comparison_trails(comparison)
+        els += comparison_trails(comparison, live=self.live_compare())
         return Scene(els, view="3d", center=(0.2, 0.3, 0.35), extent=1.6)
 
     def metrics(self) -> dict[str, float]:

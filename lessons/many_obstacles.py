@@ -283,7 +283,7 @@ class ManyObstacles(Lesson):
             Arrow("u_arrow", BLUE, start=as3(pos), end=as3(pos + arrow * self.u)),
         ]
         els += self._marks()
-        els += comparison_trails(comparison)
+        els += comparison_trails(comparison, live=self.live_compare())
         rows = self.live.rows
         A = np.array([r.lg_h for r in rows]).reshape(-1, 2)
         b = np.array([r.b for r in rows])

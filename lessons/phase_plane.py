@@ -284,7 +284,7 @@ class PhasePlane(Lesson):
             Points("infeasible", RED, points=lift(np.array(self.bad_states).reshape(-1, 2)),
                    size=0.03, label="infeasible step" if self.bad_states else ""),
         ]
-        els += comparison_trails(comparison)
+        els += comparison_trails(comparison, live=self.live_compare())
         els.append(Label("axes", ORANGE, position=np.array([p["p_max"] + 0.15, 0, 0]),
                          text="p →"))
         span = max(p["p_max"] - p["p_min"], p["v_max"] - p["v_min"])

@@ -248,7 +248,7 @@ class PumaWrist(RobotLesson):
         if p["nominal"] == "target":
             els.append(Point("target", ORANGE, position=self.target.copy(), size=0.03,
                              drag="target", drag_axes=(True, True, True), label="target (drag)"))
-        els += comparison_trails(comparison)
+        els += comparison_trails(comparison, live=self.live_compare())
         return Scene(els, view="3d", center=(0.2, 0.3, 0.35), extent=1.6)
 
     def metrics(self) -> dict[str, float]:

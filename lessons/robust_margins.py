@@ -259,6 +259,6 @@ class RobustMargins(Lesson):
             els.append(sc.Sphere("obstacle", sc.RED, center=sc.as3(self.barrier.center),
                                  radius=p["radius"], opacity=0.6, alarm=bool(len(bad))))
             axes = ("x [m]", "y [m]")
-        els += sc.comparison_trails(comparison, param="d_max")
+        els += sc.comparison_trails(comparison, live=self.live_compare(), param="d_max")
         return sc.Scene(els, view="2d", center=(0.5 * p["p_max"], 0.0, 0.0),
                         extent=extent, axis_labels=axes)

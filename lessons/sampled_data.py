@@ -284,7 +284,8 @@ class SampledData(Lesson):
             sc.Point("start", (250, 250, 250), position=np.array([p["p0"], p["v0"], 0.0]),
                      size=0.05, drag=("p0", "v0"), label="start (drag)"),
         ]
-        els += sc.comparison_trails(comparison, param="T", first_color=2)  # orange: samples
+        els += sc.comparison_trails(comparison, live=self.live_compare(), param="T",
+                                    first_color=2)  # orange: the samples
         left = min(p["p0"], p["p_max"] - 1.2)
         span = max(p["p_max"] - left + 0.4, 2 * v_top)
         return sc.Scene(els, view="2d", center=(0.5 * (left + p["p_max"] + 0.3), 0.0, 0.0),

@@ -284,6 +284,13 @@ class Lesson(ABC):
             out.append(Comparison(v, trail, t, signal))
         return out
 
+    def live_compare(self) -> float | None:
+        """The live run's value of ``compare_param`` (its comparison run draws under it)."""
+        if self.compare_param is None or self.compare_param not in self.p:
+            return None
+        value = self.p[self.compare_param]
+        return float(value) if isinstance(value, int | float) else None
+
     def xy_plots(self) -> list[XYPlot]:
         """Plots against something other than time, evaluated now; none by default."""
         return []

@@ -167,12 +167,20 @@ TRAIL_PALETTE: tuple[Color, ...] = tuple(c for c in PALETTE if c != RED)
 
 
 def comparison_trails(comparison: list | None, param: str = "γ", first_color: int = 1,
-                      width: float = 2.0) -> list[Polyline]:
+                      width: float = 2.0, live: float | None = None) -> list[Polyline]:
     """One labelled polyline per comparison run (Figures 3, 4, 13), in palette order (red
-    left out); each run is a ``Comparison`` (value, trail, ...) from ``Lesson.comparison``."""
+    left out); each run is a ``Comparison`` (value, trail, ...) from ``Lesson.comparison``.
+    The run at the ``live`` value follows the live trail and ends hidden under it, so its
+    legend entry says so rather than name a colour nobody sees."""
     return [Polyline(f"compare_{i}", TRAIL_PALETTE[(i + first_color) % len(TRAIL_PALETTE)],
-                     points=run[1], width=width, label=f"{param} = {run[0]:g}")
+                     points=run[1], width=width,
+                     label=f"{param} = {run[0]:g}" + (" (this run's, under its trail)"
+                                                      if _same(run[0], live) else ""))
             for i, run in enumerate(comparison or [])]
+
+
+def _same(value: float, live: float | None) -> bool:
+    return live is not None and abs(float(value) - float(live)) <= 1e-12 * max(1.0, abs(live))
 
 
 BOX_COLOR: Color = (196, 150, 90)

@@ -1,0 +1,22 @@
+"""A comparison run at the live run's own value follows the live trail and ends hidden under
+it; its legend entry must say so instead of naming a colour nobody sees (issue 23)."""
+
+from __future__ import annotations
+
+import pytest
+
+from lessons import REGISTRY
+
+CASES = [("disk-2d", "γ"), ("phase-plane", "γ"), ("sampled-data", "T")]
+
+
+@pytest.mark.parametrize("lesson_id,symbol", CASES)
+def test_the_comparison_at_the_live_value_is_labelled_as_this_runs(lesson_id, symbol):
+    cls = REGISTRY[lesson_id]
+    lesson = cls(duration=0.2)
+    live = lesson.live_compare()
+    others = [v for v in cls.compare_values if v != live][:1]
+    runs = lesson.comparison([live, *others])
+    labels = [e.label for e in lesson.scene(runs).elements if e.name.startswith("compare_")]
+    assert labels[0] == f"{symbol} = {live:g} (this run's, under its trail)"
+    assert labels[1:] == [f"{symbol} = {v:g}" for v in others]
