@@ -24,7 +24,7 @@ from .core.conditions import CONDITIONS, CONTINUOUS, Condition
 from .core.diagnosis import infeasible_reason
 from .core.lesson import Comparison, Lesson, Plot
 from .core.params import Param, ParamError, whole_steps
-from .core.robust import KINDS, MARGINS, WORST_CASE, Disturbance, RobustMargin
+from .core.robust import ISSF, KINDS, MARGINS, WORST_CASE, Disturbance, RobustMargin
 from .core.safety_filter import BAD, SafetyFilter
 from .core.systems import DoubleIntegrator, SingleIntegrator
 from .core.verdict import Tolerance
@@ -197,6 +197,13 @@ class RobustMargins(Lesson):
         if self.cart:
             return np.array([p["kp"] * (p["target"] - x[0]) - p["kd"] * x[1]])
         return p["kp"] * (np.array([p["target"], 0.0]) - x)
+
+    def live_note(self) -> str:
+        """The panel's α(h) column carries the margin: say which (issue 23's read-through)."""
+        what = {WORST_CASE: "the worst-case margin ‖L_g h‖·d_max",
+                ISSF: "the ISSf term ‖L_g h‖²/ε"}.get(self.p["margin"])
+        return (f"Here the α(h) column also subtracts {what}: each row asks for that much "
+                "more than the nominal CBF." if what else "")
 
     def row(self) -> tuple[Row, float]:
         """The filter's row at the state it believes in, with the margin; and that margin."""

@@ -250,6 +250,11 @@ class Lesson(ABC):
             metrics["within_tolerance"] = 1.0 if tol.judge(metrics) else 0.0
         return metrics
 
+    def live_note(self) -> str:
+        """What this lesson's rows add to the plain form ḣ + α(h) ≥ 0 the live QP panel
+        states (a robust margin, say); "" when nothing."""
+        return ""
+
     def live_reason(self) -> str:
         """Why the last step was infeasible, in words ("" when it was feasible, or when the
         lesson records no ``reason`` column): faces show this, never the code."""

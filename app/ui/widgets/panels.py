@@ -175,7 +175,8 @@ class LessonPanels:
         self.equations.content = equation_html(lesson.live.rows, lesson.live.result,
                                                self._metrics.get("filter_us_median"),
                                                reason=lesson.live_reason(),
-                                               discrete=_discrete(lesson))
+                                               discrete=_discrete(lesson),
+                                               note=lesson.live_note())
         self.extra.content = extra_html(lesson.live.extra)
         self.legend.content = legend_html(legend)
 

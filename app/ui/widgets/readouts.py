@@ -137,9 +137,10 @@ def critical_rows(rows: Sequence[Row], u: np.ndarray | None, limit: int) -> list
 
 def equation_html(rows: Sequence[Row], result: FilterResult | None,
                   median_us: float | None, max_rows: int = 6, reason: str = "",
-                  discrete: bool = False) -> str:
+                  discrete: bool = False, note: str = "") -> str:
     """The live CBF condition ḣ + α(h) ≥ 0 for every barrier row, with the filter outcome
-    and, for an infeasible step, the lesson's reason in words (``Lesson.live_reason``)."""
+    and, for an infeasible step, the lesson's reason in words (``Lesson.live_reason``);
+    ``note`` is the lesson's word on what its rows add to that form (``Lesson.live_note``)."""
     if not rows:
         return ('<div class="cbf-eq"><p class="cbf-dim">Press play or step: the live QP rows '
                 'appear after the first filter step.</p></div>')
@@ -158,7 +159,9 @@ def equation_html(rows: Sequence[Row], result: FilterResult | None,
             f'<th title="left side + α(h): the row holds when this is ≥ 0">margin</th>'
             f'<th></th></tr>')
     return (f'<div class="cbf-eq"><div class="cbf-eq-cond">each row enforces {cond}'
-            f'<div class="cbf-dim cbf-define">{define}</div></div>'
+            f'<div class="cbf-dim cbf-define">{define}</div>'
+            + (f'<div class="cbf-dim cbf-note">{html.escape(note)}</div>' if note else "")
+            + '</div>'
             f'<table>{head}{body}</table>{_result_html(result, median_us)}'
             f'{_reason_html(reason)}</div>')
 
