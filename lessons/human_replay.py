@@ -490,7 +490,7 @@ class HumanReplay(Lesson):
             Point("ee_now", PALETTE[1], position=self._path("ee")[-1] if len(self.history)
                   else P[-1], size=0.02),
         ]
-        els += comparison_trails(comparison, first_color=2, width=1.5)
+        els += comparison_trails(comparison, first_color=2, width=1.5, live=self.live_compare())
         return Scene(els, view="3d", center=(0.45, 0.0, 0.3), extent=1.4)
 
     def safe_set_boundary(self, ddot_min: float = -2.0, n: int = 81) -> tuple[np.ndarray,

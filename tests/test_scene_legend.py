@@ -7,7 +7,7 @@ import pytest
 
 from lessons import REGISTRY
 
-CASES = [("disk-2d", "γ"), ("phase-plane", "γ"), ("sampled-data", "T")]
+CASES = [("disk-2d", "γ"), ("phase-plane", "γ"), ("sampled-data", "T"), ("human-replay", "γ")]
 
 
 @pytest.mark.parametrize("lesson_id,symbol", CASES)
