@@ -11,8 +11,8 @@ import again. A class that cannot be found that way (defined in ``__main__`` or 
 as tests do) runs on a thread of this process instead, so every lesson works, only slower.
 
 Workers run at a lower priority than the process that serves pages, exit when that process
-dies, even by SIGKILL, and are replaced after
-``MAX_TASKS_PER_WORKER`` jobs so that no worker's memory grows without bound. A worker that
+dies, even by SIGKILL, and the pool is replaced after ``MAX_TASKS_PER_WORKER`` jobs per
+worker so that no worker's memory grows without bound. A worker that
 crashes breaks the pool; the next job starts a new one.
 
 Comparison runs and sweep points are shared (``app.cache``): a question some process already
@@ -142,6 +142,7 @@ class JobRunner:
         lesson in this process, sandboxes without processes)."""
         self.workers = max(1, workers or min(2, os.cpu_count() or 1))
         self._pool: ProcessPoolExecutor | None = None
+        self._pool_jobs = 0  # jobs given to the current pool (it is replaced after enough)
         self._thread: ThreadPoolExecutor | None = None
         self._lock = threading.Lock()
         self.processes = processes
@@ -157,11 +158,19 @@ class JobRunner:
                 return self._thread
             if multiprocessing.parent_process() is not None:
                 raise RuntimeError("no nested job pools inside a worker")
+            if self._pool is not None and self._pool_jobs >= MAX_TASKS_PER_WORKER * self.workers:
+                # a fresh pool after so many jobs, so no worker's memory grows without bound;
+                # the old one finishes what it holds, then exits. Not ``max_tasks_per_child``:
+                # on Python 3.11 a worker that retires is not replaced, and once all have, every
+                # later job waits forever (reproduced: 2 workers, 3 tasks each, 24 of 30 hung)
+                self._pool.shutdown(wait=False)
+                self._pool = None
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(
                     self.workers, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_worker_init, initargs=(os.getpid(),),
-                    max_tasks_per_child=MAX_TASKS_PER_WORKER)
+                    initializer=_worker_init, initargs=(os.getpid(),))
+                self._pool_jobs = 0
+            self._pool_jobs += 1
             return self._pool
 
     def submit(self, fn: Callable[..., T], *args: Any, in_process: bool = False) -> Future[T]:
